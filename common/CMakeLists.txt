@@ -7,7 +7,7 @@ lessmap_library(common
   SOURCES ${COMMON_SOURCES}
   DEPS Eigen3::Eigen ${OpenCV_LIBS} absl::status absl::statusor absl::strings
        nlohmann_json::nlohmann_json
-  PRIVATE_DEPS yaml-cpp)
+  PRIVATE_DEPS yaml-cpp zstd::libzstd_shared)
 target_include_directories(lessmap_common SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
 file(GLOB_RECURSE COMMON_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
