@@ -1,0 +1,135 @@
+#include "common/frontend/bev.h"
+
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+
+namespace lessmap {
+
+BevGrid::BevGrid(const BevGridOptions& o)
+    : cell_m_(o.cell_m), x_max_(o.x_max_m), y_max_(o.y_max_m),
+      cols_(static_cast<int>(std::lround((o.y_max_m - o.y_min_m) / o.cell_m))),
+      rows_(static_cast<int>(std::lround((o.x_max_m - o.x_min_m) / o.cell_m))) {}
+
+absl::StatusOr<BevStitcher> BevStitcher::Create(const Rig& rig, const BevGridOptions& grid,
+                                                const IpmOptions& ipm_options,
+                                                const StitchOptions& options) {
+  if (!(grid.cell_m > 0.0) || !(grid.x_max_m > grid.x_min_m) || !(grid.y_max_m > grid.y_min_m))
+    return absl::InvalidArgumentError("bird's-eye grid: cell size and extent must be positive");
+  if (rig.cameras.empty()) return absl::InvalidArgumentError("bird's-eye grid: rig has no camera");
+  BevStitcher s;
+  s.grid_ = BevGrid(grid);
+  const int rows = s.grid_.rows(), cols = s.grid_.cols();
+  if (rows * static_cast<int64_t>(cols) > 16'000'000)
+    return absl::InvalidArgumentError("bird's-eye grid: more than 16M cells");
+  int stacked_rows = 0;
+  for (const CameraInfo& cam : rig.cameras) {
+    auto ipm = CameraIpm::Create(cam, ipm_options);
+    if (!ipm.ok()) return ipm.status();
+    Camera c;
+    c.ipm = std::move(*ipm);
+    c.width = cam.model.width();
+    c.height = cam.model.height();
+    c.confidence = cv::Mat::zeros(rows, cols, CV_32F);
+    s.cameras_.push_back(std::move(c));
+    stacked_rows += cam.model.height();
+  }
+  if (stacked_rows > 32000) return absl::InvalidArgumentError("bird's-eye grid: images too tall");
+
+  s.owner_ = cv::Mat(rows, cols, CV_8S, cv::Scalar(-1));
+  s.confidence_ = cv::Mat::zeros(rows, cols, CV_32F);
+  cv::Mat map_x(rows, cols, CV_32F, cv::Scalar(-100.f)), map_y(rows, cols, CV_32F, cv::Scalar(-100.f));
+  int row_offset = 0;
+  for (size_t i = 0; i < rig.cameras.size(); ++i) {
+    const CameraInfo& cam = rig.cameras[i];
+    Camera& c = s.cameras_[i];
+    const Eigen::Isometry3d camera_from_body = cam.body_from_camera.inverse();
+    const Eigen::Vector3d centre = cam.body_from_camera.translation();
+    for (int r = 0; r < rows; ++r) {
+      float* conf = c.confidence.ptr<float>(r);
+      for (int col = 0; col < cols; ++col) {
+        const Eigen::Vector2d p = s.grid_.CellToBody(col, r);
+        if (std::hypot(p.x() - centre.x(), p.y() - centre.y()) > ipm_options.max_range_m) continue;
+        if (p.x() > options.footprint_x_min_m && p.x() < options.footprint_x_max_m &&
+            std::abs(p.y()) < options.footprint_y_half_m)
+          continue;
+        Eigen::Vector2d uv;
+        if (!cam.model.RayToPixel(camera_from_body * Eigen::Vector3d(p.x(), p.y(), 0.0), &uv) ||
+            !cam.model.InImage(uv))
+          continue;
+        const float cf = c.ipm.ConfidenceAt(uv);
+        if (cf <= 0.f) continue;
+        conf[col] = cf;
+        if (cf > s.confidence_.at<float>(r, col)) {
+          s.confidence_.at<float>(r, col) = cf;
+          s.owner_.at<int8_t>(r, col) = static_cast<int8_t>(i);
+          map_x.at<float>(r, col) = static_cast<float>(uv.x());
+          map_y.at<float>(r, col) = static_cast<float>(uv.y() + row_offset);
+        }
+      }
+    }
+    row_offset += c.height;
+  }
+  // Cells seen, but not reliably, become unknown.
+  for (int r = 0; r < rows; ++r) {
+    for (int col = 0; col < cols; ++col) {
+      if (s.confidence_.at<float>(r, col) < options.min_confidence) {
+        s.confidence_.at<float>(r, col) = 0.f;
+        s.owner_.at<int8_t>(r, col) = -1;
+        map_x.at<float>(r, col) = -100.f;
+        map_y.at<float>(r, col) = -100.f;
+      }
+    }
+  }
+  s.known_ = s.owner_ >= 0;
+  cv::convertMaps(map_x, map_y, s.map_fixed_, s.map_interp_, CV_16SC2, false);
+  cv::Mat unused;
+  cv::convertMaps(map_x, map_y, s.map_nearest_, unused, CV_16SC2, true);
+  return s;
+}
+
+absl::Status BevStitcher::Stack(const std::vector<cv::Mat>& images, int type) const {
+  if (images.size() != cameras_.size())
+    return absl::InvalidArgumentError(absl::StrCat("front end: expected ", cameras_.size(),
+                                                   " camera images, got ", images.size()));
+  int total = 0;
+  for (const Camera& c : cameras_) total += c.height;
+  const int width = cameras_[0].width;
+  int max_width = 0;
+  for (const Camera& c : cameras_) max_width = std::max(max_width, c.width);
+  stacked_.create(total, max_width, type);
+  if (max_width != width) stacked_.setTo(cv::Scalar::all(0));
+  int row = 0;
+  for (size_t i = 0; i < images.size(); ++i) {
+    const cv::Mat& img = images[i];
+    const Camera& c = cameras_[i];
+    if (img.type() != type || img.cols != c.width || img.rows != c.height)
+      return absl::InvalidArgumentError(
+          absl::StrCat("front end: image of camera ", i, " is ", img.cols, "x", img.rows,
+                       " type ", img.type(), ", expected ", c.width, "x", c.height, " type ",
+                       type));
+    img.copyTo(stacked_(cv::Rect(0, row, c.width, c.height)));
+    row += c.height;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status BevStitcher::RemapBgr(const std::vector<cv::Mat>& bgr, cv::Mat* out) const {
+  absl::Status st = Stack(bgr, CV_8UC3);
+  if (!st.ok()) return st;
+  cv::remap(stacked_, *out, map_fixed_, map_interp_, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar::all(0));
+  return absl::OkStatus();
+}
+
+absl::Status BevStitcher::RemapLabels(const std::vector<cv::Mat>& labels, cv::Mat* out) const {
+  absl::Status st = Stack(labels, CV_8U);
+  if (!st.ok()) return st;
+  cv::remap(stacked_, *out, map_nearest_, cv::Mat(), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+            cv::Scalar::all(0));
+  return absl::OkStatus();
+}
+
+}  // namespace lessmap

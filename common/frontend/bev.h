@@ -1,0 +1,112 @@
+// The bird's-eye grid around the vehicle and the precomputed remap tables that stitch the
+// four cameras into it (DESIGN.md section 5.4).
+//
+// Grid layout: a top-down image of body frame B, forward up and left to the left. Cell
+// (col, row) covers the body point
+//   x = x_max - (row + 0.5) * cell,  y = y_max - (col + 0.5) * cell.
+// Every cell is assigned once, at start, to the camera that sees it with the highest eq. (4)
+// confidence; cells whose best confidence is below `min_confidence` (or that lie inside the
+// vehicle footprint) have no owner and are "unknown".
+//
+// Implementation: the camera images are stacked into one tall image and a single cv::remap
+// with fixed-point tables fills the whole grid, so a frame costs one pass over the grid.
+//
+// Thread safety: BevStitcher is immutable after Create() except for the scratch buffer of
+// RemapBgr / RemapLabels, so one instance serves one thread at a time.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "absl/status/statusor.h"
+#include "common/camera/rig.h"
+#include "common/frontend/ipm.h"
+
+namespace lessmap {
+
+struct BevGridOptions {
+  double cell_m = 0.025;
+  // Extent in B [m]. The rear axle sits 1 m behind the body's middle, so x is shifted forward.
+  double x_min_m = -8.5, x_max_m = 11.5;
+  double y_min_m = -8.0, y_max_m = 8.0;
+};
+
+class BevGrid {
+ public:
+  BevGrid() = default;
+  explicit BevGrid(const BevGridOptions& options);
+
+  int cols() const { return cols_; }
+  int rows() const { return rows_; }
+  double cell_m() const { return cell_m_; }
+  // Body point of a (sub-)cell position in image coordinates (col, row); integer values are
+  // cell centres.
+  Eigen::Vector2d CellToBody(double col, double row) const {
+    return {x_max_ - (row + 0.5) * cell_m_, y_max_ - (col + 0.5) * cell_m_};
+  }
+  // Inverse of CellToBody: (col, row), not rounded.
+  Eigen::Vector2d BodyToCell(const Eigen::Vector2d& p) const {
+    return {(y_max_ - p.y()) / cell_m_ - 0.5, (x_max_ - p.x()) / cell_m_ - 0.5};
+  }
+  // Rotates a body-frame direction into image (col, row) axes and back.
+  static Eigen::Vector2d BodyDirToCell(const Eigen::Vector2d& d) { return {-d.y(), -d.x()}; }
+  static Eigen::Vector2d CellDirToBody(const Eigen::Vector2d& d) { return {-d.y(), -d.x()}; }
+
+ private:
+  double cell_m_ = 0.025;
+  double x_max_ = 0.0, y_max_ = 0.0;
+  int cols_ = 0, rows_ = 0;
+};
+
+struct StitchOptions {
+  // Cells whose best camera confidence is below this are unknown.
+  double min_confidence = 0.3;
+  // The vehicle's own footprint in B [m] (no camera sees the ground under the car).
+  double footprint_x_min_m = -1.1, footprint_x_max_m = 3.8;
+  double footprint_y_half_m = 1.0;
+};
+
+class BevStitcher {
+ public:
+  static absl::StatusOr<BevStitcher> Create(const Rig& rig, const BevGridOptions& grid,
+                                            const IpmOptions& ipm,
+                                            const StitchOptions& options);
+
+  const BevGrid& grid() const { return grid_; }
+  int num_cameras() const { return static_cast<int>(cameras_.size()); }
+  // CV_8S owner camera per cell, -1 where unknown.
+  const cv::Mat& owner() const { return owner_; }
+  // CV_32F confidence of the owning camera per cell (0 where unknown).
+  const cv::Mat& confidence() const { return confidence_; }
+  // CV_8U 255 where the cell has an owner.
+  const cv::Mat& known_mask() const { return known_; }
+  // CV_32F confidence of camera `cam` for every cell (0 where it does not see the cell).
+  const cv::Mat& camera_confidence(int cam) const { return cameras_[cam].confidence; }
+  const CameraIpm& ipm(int cam) const { return cameras_[cam].ipm; }
+
+  // Samples each camera's BGR image into the cells it owns (bilinear). `bgr[i]` is camera
+  // i's CV_8UC3 image at the calibrated size. `out` receives a CV_8UC3 grid image, black in
+  // unknown cells.
+  absl::Status RemapBgr(const std::vector<cv::Mat>& bgr, cv::Mat* out) const;
+  // The same for per-camera label images (CV_8U, nearest neighbour); unknown cells kInvalid.
+  absl::Status RemapLabels(const std::vector<cv::Mat>& labels, cv::Mat* out) const;
+
+ private:
+  struct Camera {
+    CameraIpm ipm;
+    cv::Mat confidence;  // CV_32F, whole grid
+    int width = 0, height = 0;
+  };
+  absl::Status Stack(const std::vector<cv::Mat>& images, int type) const;
+
+  BevGrid grid_;
+  std::vector<Camera> cameras_;
+  cv::Mat owner_, confidence_, known_;
+  // Remap tables from grid cells into the stacked camera images (cv::convertMaps forms).
+  cv::Mat map_fixed_, map_interp_, map_nearest_;
+  mutable cv::Mat stacked_;
+};
+
+}  // namespace lessmap

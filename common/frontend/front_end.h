@@ -1,0 +1,73 @@
+// The perception front end (DESIGN.md sections 5.2-5.5): four fisheye BGR frames in, contour
+// points and line features in the body frame B out.
+//
+//   Create():  per camera the IPM ground points and eq. (4) confidences, the bird's-eye grid,
+//              the owner camera of every cell and the remap tables (computed once);
+//   Process(): remap -> segment -> stitch -> border following -> normals -> region growing
+//              -> PCA line fit.
+// With the classical segmenter the RGB is remapped into the grid first and segmented there,
+// so only pixels that land in the grid are processed; camera-space segmenters (label masks,
+// DNN) segment the camera images and their labels are remapped.
+//
+// Thread safety: not thread-safe (scratch buffers); use one FrontEnd per thread.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "absl/status/statusor.h"
+#include "common/camera/rig.h"
+#include "common/frontend/bev.h"
+#include "common/frontend/contour_lines.h"
+#include "common/frontend/ipm.h"
+#include "common/frontend/segmenter.h"
+#include "common/geometry/features.h"
+
+namespace lessmap {
+
+struct FrontEndOptions {
+  // IPM and eq. (4).
+  IpmOptions ipm;
+  // Bird's-eye grid: cell size and extent around the body.
+  BevGridOptions grid;
+  // Stitching: minimum confidence of a known cell, vehicle footprint.
+  StitchOptions stitch;
+  // Contour parameterization.
+  ContourOptions contours;
+};
+
+class FrontEnd {
+ public:
+  // `segmenter` must not be null; the front end owns it.
+  static absl::StatusOr<FrontEnd> Create(const Rig& rig, const FrontEndOptions& options,
+                                         std::unique_ptr<Segmenter> segmenter);
+
+  // `bgr_images[i]`: camera i's CV_8UC3 image, in rig order. Features in B, metres.
+  absl::StatusOr<FrameFeatures> Process(const std::vector<cv::Mat>& bgr_images,
+                                        int64_t timestamp_ns);
+
+  const BevStitcher& stitcher() const { return *stitcher_; }
+  const BevGrid& grid() const { return stitcher_->grid(); }
+  const FrontEndOptions& options() const { return options_; }
+  // Of the last Process(): the bird's-eye BGR image (classical segmenter only, else empty)
+  // and the stitched Label image. The static per-cell confidence is stitcher().confidence().
+  const cv::Mat& last_bev_bgr() const { return bev_bgr_; }
+  const cv::Mat& last_bev_label() const { return bev_label_; }
+
+ private:
+  FrontEndOptions options_;
+  std::unique_ptr<BevStitcher> stitcher_;
+  std::unique_ptr<Segmenter> segmenter_;
+  std::unique_ptr<ContourLineExtractor> extractor_;
+  cv::Mat bev_bgr_, bev_label_;
+  std::vector<cv::Mat> camera_labels_;
+};
+
+// Draws the bird's-eye image (BGR if present, else labels in colour), contour normals and
+// lines: for overlays and debugging.
+cv::Mat DrawFrontEndOverlay(const FrontEnd& front_end, const FrameFeatures& features);
+
+}  // namespace lessmap
