@@ -1,0 +1,288 @@
+#include "server/merge/merge_engine.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "common/fusion/log_odds.h"
+#include "common/map/tile_codec.h"
+#include "common/util/status_macros.h"
+#include "server/merge/keyframe_registration.h"
+
+namespace lessmap::server {
+namespace {
+
+// Clips the segment p0 + t (p1 - p0), t in [0, 1], to the axis-aligned box (Liang-Barsky).
+bool ClipToBox(Eigen::Vector2d* p0, Eigen::Vector2d* p1, const Eigen::Vector2d& lo,
+               const Eigen::Vector2d& hi) {
+  const Eigen::Vector2d d = *p1 - *p0;
+  double t0 = 0.0, t1 = 1.0;
+  for (int a = 0; a < 2; ++a) {
+    if (std::abs(d[a]) < 1e-12) {
+      if ((*p0)[a] < lo[a] || (*p0)[a] > hi[a]) return false;
+      continue;
+    }
+    double ta = (lo[a] - (*p0)[a]) / d[a], tb = (hi[a] - (*p0)[a]) / d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  if (t0 >= t1) return false;
+  const Eigen::Vector2d q0 = *p0 + t0 * d, q1 = *p0 + t1 * d;
+  *p0 = q0;
+  *p1 = q1;
+  return true;
+}
+
+// Confidence-weighted fusion of an observation `u` into map line `m` (same marking edge):
+// direction and offset are the weighted means, the extent covers both.
+void FuseGeometry(MapLine* m, const MapLine& u, double wm, double wu, const Eigen::Vector2d& lo,
+                  const Eigen::Vector2d& hi) {
+  const Eigen::Vector2d dm = (m->p1 - m->p0).normalized();
+  Eigen::Vector2d du = (u.p1 - u.p0).normalized();
+  if (dm.dot(du) < 0) du = -du;
+  const Eigen::Vector2d d = (wm * dm + wu * du).normalized();
+  const Eigen::Vector2d c = (wm * m->Midpoint() + wu * u.Midpoint()) / (wm + wu);
+  double tmin = 1e300, tmax = -1e300;
+  for (const Eigen::Vector2d& p : {m->p0, m->p1, u.p0, u.p1}) {
+    const double t = d.dot(p - c);
+    tmin = std::min(tmin, t);
+    tmax = std::max(tmax, t);
+  }
+  Eigen::Vector2d p0 = c + tmin * d, p1 = c + tmax * d;
+  if (!ClipToBox(&p0, &p1, lo, hi)) return;  // keep the old geometry
+  const Eigen::Vector2d left(-d.y(), d.x());
+  m->normal = left.dot(m->normal) >= 0 ? left : Eigen::Vector2d(-left);
+  m->p0 = p0;
+  m->p1 = p1;
+}
+
+struct WorkTile {
+  Tile tile;
+  bool dirty = false;
+};
+
+class MergeRun {
+ public:
+  MergeRun(const MergeOptions& options, const MergeRequest& req) : o_(options), req_(req) {}
+
+  absl::StatusOr<MergeResult> Run(TileSource& source) {
+    result_.next_line_id = req_.next_line_id;
+    RETURN_IF_ERROR(LoadWorkingSet(source));
+    for (const MapKeyframe& kf : req_.keyframes) MergeKeyframe(kf);
+    ApplyNegativeEvidence();
+    Finish();
+    return std::move(result_);
+  }
+
+ private:
+  TileKey KeyOf(const Eigen::Vector2d& p) const {
+    return TileKeyForPoint(req_.site, req_.level, p, req_.tile_size_m);
+  }
+
+  // Every tile the keyframes' lines (padded for registration) and masks touch.
+  absl::Status LoadWorkingSet(TileSource& source) {
+    std::set<TileKey> keys;
+    auto add_box = [&](Eigen::Vector2d lo, Eigen::Vector2d hi) {
+      const TileKey a = KeyOf(lo), b = KeyOf(hi);
+      for (int32_t ix = a.ix; ix <= b.ix; ++ix) {
+        for (int32_t iy = a.iy; iy <= b.iy; ++iy) keys.insert({req_.site, req_.level, ix, iy});
+      }
+    };
+    const Eigen::Vector2d pad(2.0, 2.0);
+    for (const MapKeyframe& kf : req_.keyframes) {
+      for (const KeyframeLine& kl : kf.lines) {
+        const Eigen::Vector2d a = kf.world_from_keyframe * kl.line.p0;
+        const Eigen::Vector2d b = kf.world_from_keyframe * kl.line.p1;
+        add_box(a.cwiseMin(b) - pad, a.cwiseMax(b) + pad);
+      }
+      if (!kf.observed.empty()) add_box(kf.observed.Min(), kf.observed.Max());
+    }
+    for (const TileKey& k : keys) {
+      ASSIGN_OR_RETURN(std::optional<Tile> t, source.LoadTile(k));
+      WorkTile w;
+      if (t) {
+        w.tile = std::move(*t);
+      } else {
+        w.tile.key = k;
+        w.tile.size_m = req_.tile_size_m;
+      }
+      w.tile.size_m = req_.tile_size_m;
+      tiles_.emplace(k, std::move(w));
+    }
+    return absl::OkStatus();
+  }
+
+  std::vector<LineFeature> PublishedLinesNear(const MapKeyframe& kf) const {
+    std::vector<LineFeature> out;
+    std::set<TileKey> near;
+    for (const KeyframeLine& kl : kf.lines) {
+      near.insert(KeyOf(kf.world_from_keyframe * kl.line.Midpoint()));
+    }
+    for (const TileKey& k : near) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        for (int dy = -1; dy <= 1; ++dy) {
+          auto it = tiles_.find({k.site, k.level, k.ix + dx, k.iy + dy});
+          if (it == tiles_.end() || visited_.count(it->first)) continue;
+          visited_.insert(it->first);
+          for (const MapLine& l : it->second.tile.lines) {
+            if (!l.tentative) out.push_back(ToLineFeature(l));
+          }
+        }
+      }
+    }
+    visited_.clear();
+    return out;
+  }
+
+  // Step 1-4 for one keyframe.
+  void MergeKeyframe(const MapKeyframe& kf) {
+    ++result_.stats.keyframes;
+    const KeyframeRegistration reg = RegisterKeyframeToMap(kf, PublishedLinesNear(kf), o_);
+    if (reg.applied) ++result_.stats.keyframes_registered;
+    const SE2& world_from_kf = reg.world_from_keyframe;
+    for (const KeyframeLine& kl : kf.lines) {
+      const double vote = std::min(kl.log_odds, o_.max_vote_log_odds);
+      if (!(vote > 0.0) || kl.line.Length() < o_.min_line_length_m) continue;  // no evidence
+      ++result_.stats.lines_in;
+      MapLine u;
+      u.p0 = world_from_kf * kl.line.p0;
+      u.p1 = world_from_kf * kl.line.p1;
+      u.normal = world_from_kf.Rotate(kl.line.normal);
+      u.label = kl.line.label;
+      u.log_odds = vote;
+      for (const MapLine& piece : SplitAtTileBorders(u, req_.tile_size_m, o_.min_line_length_m)) {
+        MergePiece(piece, vote);
+      }
+    }
+  }
+
+  void MergePiece(const MapLine& u, double vote) {
+    const LineFeature uf = ToLineFeature(u);
+    const TileKey home = KeyOf(u.Midpoint());
+    // Best match among the home tile and its neighbours (lines near borders).
+    MapLine* best = nullptr;
+    WorkTile* best_tile = nullptr;
+    double best_perp = 1e300;
+    for (int dx = -1; dx <= 1; ++dx) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        auto it = tiles_.find({home.site, home.level, home.ix + dx, home.iy + dy});
+        if (it == tiles_.end()) continue;
+        for (MapLine& m : it->second.tile.lines) {
+          const AssociationScore s = ScoreAssociation(uf, ToLineFeature(m), o_.association);
+          if (!s.match) continue;
+          if (s.perpendicular_m < best_perp ||
+              (s.perpendicular_m == best_perp && best && m.id < best->id)) {
+            best = &m;
+            best_tile = &it->second;
+            best_perp = s.perpendicular_m;
+          }
+        }
+      }
+    }
+    if (best) {
+      ++result_.stats.matched;
+      const double wm = std::max(0.1, best->log_odds), wu = std::max(0.1, vote);
+      const Eigen::Vector2d lo = best_tile->tile.Origin();
+      const Eigen::Vector2d hi = lo + Eigen::Vector2d::Constant(req_.tile_size_m);
+      FuseGeometry(best, u, wm, wu, lo, hi);
+      // One vote per upload and line: the strongest of its observations in this upload.
+      double& applied = applied_votes_[best->id];
+      if (vote > applied) {
+        if (applied == 0.0) ++best->observations;
+        best->log_odds = std::min(o_.max_log_odds, best->log_odds + vote - applied);
+        applied = vote;
+      }
+      best->last_version = req_.new_version;
+      seen_.insert(best->id);
+      best_tile->dirty = true;
+      return;
+    }
+    auto it = tiles_.find(home);
+    if (it == tiles_.end()) {  // only when registration moved a line far (bounded by pad)
+      WorkTile w;
+      w.tile.key = home;
+      w.tile.size_m = req_.tile_size_m;
+      it = tiles_.emplace(home, std::move(w)).first;
+    }
+    MapLine n = u;
+    n.id = result_.next_line_id++;
+    n.log_odds = std::min(vote, o_.max_log_odds);
+    n.observations = 1;
+    n.first_version = n.last_version = req_.new_version;
+    n.tentative = true;
+    applied_votes_[n.id] = vote;
+    seen_.insert(n.id);
+    it->second.tile.lines.push_back(n);
+    it->second.dirty = true;
+    ++result_.stats.added;
+  }
+
+  // Step 5: map lines the upload saw the place of, but not the line.
+  void ApplyNegativeEvidence() {
+    for (auto& [key, w] : tiles_) {
+      std::vector<MapLine> kept;
+      kept.reserve(w.tile.lines.size());
+      for (MapLine& m : w.tile.lines) {
+        if (!seen_.count(m.id) && ObservedByUpload(m)) {
+          m.log_odds -= o_.miss_log_odds;
+          m.last_version = req_.new_version;
+          w.dirty = true;
+          ++result_.stats.penalized;
+          if (m.log_odds < o_.remove_log_odds) {
+            ++result_.stats.removed;
+            continue;
+          }
+        }
+        kept.push_back(m);
+      }
+      w.tile.lines = std::move(kept);
+    }
+  }
+
+  bool ObservedByUpload(const MapLine& m) const {
+    for (const MapKeyframe& kf : req_.keyframes) {
+      if (kf.observed.empty()) continue;
+      if (kf.observed.FractionObserved(m.p0, m.p1) >= o_.min_observed_fraction) return true;
+    }
+    return false;
+  }
+
+  // Step 6 and the output: publish, quantize as the codec stores, stamp versions.
+  void Finish() {
+    for (auto& [key, w] : tiles_) {
+      if (!w.dirty) continue;
+      for (MapLine& m : w.tile.lines) {
+        if (m.last_version != req_.new_version) continue;
+        if (m.tentative && m.log_odds >= o_.publish_log_odds) {
+          m.tentative = false;
+          ++result_.stats.published;
+        }
+        m = QuantizeLine(m, w.tile.Origin());
+      }
+      std::sort(w.tile.lines.begin(), w.tile.lines.end(),
+                [](const MapLine& a, const MapLine& b) { return a.id < b.id; });
+      w.tile.version = req_.new_version;
+      result_.changed_tiles.emplace(key, std::move(w.tile));
+    }
+  }
+
+  const MergeOptions& o_;
+  const MergeRequest& req_;
+  std::map<TileKey, WorkTile> tiles_;
+  std::map<uint64_t, double> applied_votes_;  // this upload's vote per line id
+  std::set<uint64_t> seen_;                   // lines matched or created by this upload
+  mutable std::set<TileKey> visited_;
+  MergeResult result_;
+};
+
+}  // namespace
+
+absl::StatusOr<MergeResult> MergeEngine::Merge(const MergeRequest& request,
+                                               TileSource& source) const {
+  if (!(request.tile_size_m > 0.0)) return absl::InvalidArgumentError("tile_size_m must be > 0");
+  MergeRun run(options_, request);
+  return run.Run(source);
+}
+
+}  // namespace lessmap::server

@@ -1,0 +1,99 @@
+// The server's merge by confidence voting (DESIGN.md section 13, paper section III-E applied
+// across vehicles). One upload = a list of keyframes; Merge() turns the current tiles around
+// them into the next version's tiles:
+//   1. register each keyframe to the published map where they overlap (vehicle drift),
+//   2. associate its lines with map lines (the one test, CanMerge),
+//   3. matched lines gain votes (log-odds) and move by confidence-weighted fusion,
+//   4. unmatched lines enter as tentative map lines,
+//   5. negative evidence: map lines inside the observed-area mask that nothing matched lose
+//      votes and are removed below a threshold; lines outside the mask (under parked cars)
+//      keep their confidence,
+//   6. tentative lines whose log-odds pass the publish threshold are published.
+// Deterministic: the same uploads in the same order give the same map.
+// Thread safety: MergeEngine is immutable; Merge() may run concurrently on different sites.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/fusion/line_association.h"
+#include "common/map/keyframe.h"
+#include "common/map/map_line.h"
+
+namespace lessmap::server {
+
+struct MergeOptions {
+  // Association: the project-wide test (common/fusion/line_association.h).
+  AssociationOptions association;
+
+  // Votes. One upload adds at most `max_vote_log_odds` to a line, whatever its batch size,
+  // so one vehicle cannot outvote the fleet; the total is clamped to `max_log_odds` so
+  // negative evidence can always remove a line: with the defaults a fully confirmed line
+  // (8) survives two passes that miss it and is gone after the third (8 - 3 * 3 < 0).
+  double max_vote_log_odds = 3.0;
+  double max_log_odds = 8.0;
+  double publish_log_odds = 4.0;   // tentative -> served (needs two agreeing uploads)
+  double miss_log_odds = 3.0;      // subtracted per upload that sees the place but not the line
+  double remove_log_odds = 0.0;    // removed when below
+  double min_observed_fraction = 0.8;  // of a line's length inside the observed mask
+  double min_line_length_m = 0.05;
+
+  // Registration of keyframes to the map before association (section 6).
+  bool register_keyframes = true;
+  int registration_min_map_lines = 6;
+  double registration_min_overlap = 0.3;      // eq. (7) after registration
+  double registration_max_correction_m = 1.0;  // larger corrections are refused
+  double registration_max_correction_rad = 0.1;
+  double registration_point_spacing_m = 0.1;
+};
+
+struct MergeStats {
+  int keyframes = 0;
+  int keyframes_registered = 0;
+  int lines_in = 0;
+  int matched = 0;
+  int added = 0;
+  int removed = 0;
+  int penalized = 0;
+  int published = 0;
+};
+
+// Where the merge reads the current tiles (the store, a fake in tests).
+class TileSource {
+ public:
+  virtual ~TileSource() = default;
+  // The current tile or nullopt when it does not exist yet.
+  virtual absl::StatusOr<std::optional<Tile>> LoadTile(const TileKey& key) = 0;
+};
+
+struct MergeRequest {
+  std::string site;
+  int32_t level = 0;
+  double tile_size_m = kDefaultTileSizeM;
+  int64_t new_version = 1;     // the version this merge creates
+  uint64_t next_line_id = 1;   // first free line id
+  std::vector<MapKeyframe> keyframes;
+};
+
+struct MergeResult {
+  std::map<TileKey, Tile> changed_tiles;  // full content at new_version (may be empty tiles)
+  uint64_t next_line_id = 1;
+  MergeStats stats;
+};
+
+class MergeEngine {
+ public:
+  explicit MergeEngine(MergeOptions options = {}) : options_(options) {}
+  const MergeOptions& options() const { return options_; }
+
+  absl::StatusOr<MergeResult> Merge(const MergeRequest& request, TileSource& source) const;
+
+ private:
+  MergeOptions options_;
+};
+
+}  // namespace lessmap::server

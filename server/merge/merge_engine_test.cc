@@ -1,0 +1,258 @@
+#include "server/merge/merge_engine.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "common/fusion/log_odds.h"
+#include "common/map/tile_codec.h"
+
+namespace lessmap::server {
+namespace {
+
+// The current map of one site, as the store would hold it.
+class FakeSource : public TileSource {
+ public:
+  absl::StatusOr<std::optional<Tile>> LoadTile(const TileKey& key) override {
+    auto it = tiles.find(key);
+    if (it == tiles.end()) return std::optional<Tile>();
+    // Round trip through the codec like the real store.
+    auto t = DecodeTile(EncodeTile(it->second));
+    if (!t.ok()) return t.status();
+    return std::optional<Tile>(*t);
+  }
+  std::map<TileKey, Tile> tiles;
+};
+
+// A synthetic lot: both edges of slot stripes along y = 0, plus an aisle line.
+struct World {
+  std::vector<LineFeature> lines;
+  // Parked cars occlude these boxes (min, max), world frame.
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> cars;
+};
+
+World MakeWorld() {
+  World w;
+  for (int i = 0; i < 8; ++i) {
+    const double x = 2.0 + 2.5 * i;
+    for (int side = 0; side < 2; ++side) {
+      LineFeature l;
+      l.p0 = {x + 0.15 * side, 1.0};
+      l.p1 = {x + 0.15 * side, 6.0};
+      l.normal = side ? Eigen::Vector2d(1, 0) : Eigen::Vector2d(-1, 0);
+      w.lines.push_back(l);
+    }
+  }
+  LineFeature aisle;
+  aisle.p0 = {1.0, 8.0};
+  aisle.p1 = {22.0, 8.0};
+  aisle.normal = {0, -1};
+  w.lines.push_back(aisle);
+  return w;
+}
+
+bool InBox(const Eigen::Vector2d& p, const std::pair<Eigen::Vector2d, Eigen::Vector2d>& b) {
+  return p.x() >= b.first.x() && p.y() >= b.first.y() && p.x() <= b.second.x() &&
+         p.y() <= b.second.y();
+}
+
+// One keyframe seeing the whole lot from `pose` (lines in K), with noise `sigma_m`.
+MapKeyframe Observe(const World& w, const SE2& world_from_kf, std::mt19937* rng,
+                    double sigma_m = 0.0) {
+  std::normal_distribution<double> noise(0.0, sigma_m);
+  MapKeyframe kf;
+  kf.world_from_keyframe = world_from_kf;
+  const SE2 kf_from_world = world_from_kf.inverse();
+  for (const LineFeature& l : w.lines) {
+    bool hidden = false;
+    for (const auto& car : w.cars) hidden |= InBox(l.Midpoint(), car);
+    if (hidden) continue;
+    KeyframeLine kl;
+    kl.line = l;
+    kl.line.p0 = kf_from_world * l.p0 + Eigen::Vector2d(noise(*rng), noise(*rng));
+    kl.line.p1 = kf_from_world * l.p1 + Eigen::Vector2d(noise(*rng), noise(*rng));
+    kl.line.normal = kf_from_world.Rotate(l.normal);
+    kl.log_odds = 5 * LogOdds(0.85);
+    kl.observations = 5;
+    kf.lines.push_back(kl);
+  }
+  kf.observed = ObservedMask::Covering({0, 0}, {24, 10}, 0.5);
+  for (int r = 0; r < kf.observed.height; ++r) {
+    for (int c = 0; c < kf.observed.width; ++c) {
+      const Eigen::Vector2d centre = kf.observed.origin + 0.5 * Eigen::Vector2d(c + 0.5, r + 0.5);
+      bool hidden = false;
+      for (const auto& car : w.cars) hidden |= InBox(centre, car);
+      kf.observed.Set(c, r, !hidden);
+    }
+  }
+  return kf;
+}
+
+struct Site {
+  FakeSource source;
+  int64_t version = 0;
+  uint64_t next_id = 1;
+  MergeEngine engine;
+
+  MergeResult Upload(std::vector<MapKeyframe> kfs) {
+    MergeRequest req;
+    req.site = "lot";
+    req.tile_size_m = 16.0;  // the lot spans two tiles: exercises splitting
+    req.new_version = ++version;
+    req.next_line_id = next_id;
+    req.keyframes = std::move(kfs);
+    auto r = engine.Merge(req, source);
+    EXPECT_TRUE(r.ok()) << r.status();
+    for (auto& [k, t] : r->changed_tiles) source.tiles[k] = t;
+    next_id = r->next_line_id;
+    return *r;
+  }
+  std::vector<MapLine> All() const {
+    std::vector<MapLine> out;
+    for (const auto& [k, t] : source.tiles) out.insert(out.end(), t.lines.begin(), t.lines.end());
+    return out;
+  }
+  // Map lines (pieces) whose midpoint is within 5 cm of the segment `l`.
+  std::vector<MapLine> Near(const LineFeature& l) const {
+    std::vector<MapLine> out;
+    for (const MapLine& m : All()) {
+      if (std::abs(l.SignedDistance(m.Midpoint())) < 0.05 && m.normal.dot(l.normal) > 0.9 &&
+          (m.Midpoint() - l.Midpoint()).norm() < l.Length() / 2 + 0.01) {
+        out.push_back(m);
+      }
+    }
+    return out;
+  }
+};
+
+TEST(MergeEngineTest, NewMarkingIsTentativeThenPublished) {
+  const World w = MakeWorld();
+  std::mt19937 rng(1);
+  Site site;
+  const auto r1 = site.Upload({Observe(w, SE2(3, 2, 0.1), &rng)});
+  EXPECT_EQ(r1.stats.matched, 0);
+  EXPECT_GT(r1.stats.added, static_cast<int>(w.lines.size()));  // the aisle line is split
+  for (const MapLine& m : site.All()) EXPECT_TRUE(m.tentative);
+  const auto r2 = site.Upload({Observe(w, SE2(10, 1, -0.2), &rng)});
+  EXPECT_EQ(r2.stats.added, 0);
+  EXPECT_EQ(r2.stats.matched, r1.stats.added);
+  for (const MapLine& m : site.All()) {
+    EXPECT_FALSE(m.tentative) << m.id;
+    EXPECT_EQ(m.observations, 2);
+  }
+  EXPECT_EQ(site.All().size(), static_cast<size_t>(r1.stats.added));
+}
+
+TEST(MergeEngineTest, GeometryFusionAveragesNoise) {
+  const World w = MakeWorld();
+  std::mt19937 rng(2);
+  Site site;
+  for (int pass = 0; pass < 8; ++pass) site.Upload({Observe(w, SE2(5, 3, 0.3 * pass), &rng, 0.02)});
+  double worst = 0.0;
+  for (const LineFeature& l : w.lines) {
+    for (const MapLine& m : site.Near(l)) {
+      worst = std::max({worst, std::abs(l.SignedDistance(m.p0)), std::abs(l.SignedDistance(m.p1))});
+    }
+  }
+  EXPECT_LT(worst, 0.03);  // single observations have sigma 2 cm per endpoint
+}
+
+TEST(MergeEngineTest, DeletedMarkingGoneWithinThreePassesOthersStay) {
+  World w = MakeWorld();
+  std::mt19937 rng(3);
+  Site site;
+  for (int pass = 0; pass < 4; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const LineFeature removed = w.lines[4];
+  ASSERT_FALSE(site.Near(removed).empty());
+  EXPECT_NEAR(site.Near(removed)[0].log_odds, site.engine.options().max_log_odds, 1e-6);
+  w.lines.erase(w.lines.begin() + 4);  // repainted: this edge is gone
+  int passes = 0;
+  while (!site.Near(removed).empty() && passes < 10) {
+    site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+    ++passes;
+  }
+  EXPECT_GE(passes, 2);  // one missed detection does not delete a confirmed line
+  EXPECT_LE(passes, 3);
+  for (const LineFeature& l : w.lines) EXPECT_FALSE(site.Near(l).empty());
+}
+
+TEST(MergeEngineTest, LinesUnderParkedCarsKeepConfidence) {
+  World w = MakeWorld();
+  std::mt19937 rng(4);
+  Site site;
+  for (int pass = 0; pass < 2; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const LineFeature under = w.lines[6];
+  const auto before = site.Near(under);
+  ASSERT_EQ(before.size(), 1u);
+  w.cars.push_back({under.p0 - Eigen::Vector2d(1.0, 0.5), under.p1 + Eigen::Vector2d(1.0, 0.5)});
+  for (int pass = 0; pass < 5; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const auto after = site.Near(under);
+  ASSERT_EQ(after.size(), 1u);
+  EXPECT_EQ(after[0].log_odds, before[0].log_odds);
+  EXPECT_EQ(after[0].last_version, before[0].last_version);
+  EXPECT_FALSE(after[0].tentative);
+}
+
+TEST(MergeEngineTest, DeterministicForSameUploads) {
+  const World w = MakeWorld();
+  auto run = [&] {
+    std::mt19937 rng(5);
+    Site site;
+    for (int pass = 0; pass < 5; ++pass) {
+      site.Upload({Observe(w, SE2(pass, 2, 0.1 * pass), &rng, 0.02),
+                   Observe(w, SE2(8, pass, -0.1), &rng, 0.02)});
+    }
+    std::string bytes;
+    for (const auto& [k, t] : site.source.tiles) bytes += EncodeTile(t);
+    return bytes;
+  };
+  EXPECT_EQ(run(), run());
+}
+
+TEST(MergeEngineTest, StrayLowConfidenceIsIgnoredAndOnePassCannotPublish) {
+  const World w = MakeWorld();
+  std::mt19937 rng(6);
+  Site site;
+  MapKeyframe kf = Observe(w, SE2(0, 0, 0), &rng);
+  for (auto& l : kf.lines) l.log_odds = -1.0;  // batches the vehicle did not believe
+  const auto r = site.Upload({kf});
+  EXPECT_EQ(r.stats.added, 0);
+  MapKeyframe strong = Observe(w, SE2(0, 0, 0), &rng);
+  for (auto& l : strong.lines) l.log_odds = 100.0;  // one vehicle cannot outvote the fleet
+  site.Upload({strong, strong});
+  for (const MapLine& m : site.All()) EXPECT_TRUE(m.tentative);
+}
+
+TEST(MergeEngineTest, DriftingKeyframeIsRegisteredToTheMap) {
+  World w = MakeWorld();
+  // A second row of slots at other x spacing, so registration is well constrained.
+  for (int i = 0; i < 5; ++i) {
+    LineFeature l;
+    l.p0 = {3.3 + 3.7 * i, 9.5};
+    l.p1 = {4.0 + 3.7 * i, 9.5};
+    l.normal = {0, 1};
+    w.lines.push_back(l);
+  }
+  std::mt19937 rng(7);
+  Site site;
+  for (int pass = 0; pass < 3; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const size_t lines_before = site.All().size();
+  // The vehicle believes it is at `reported` but is really at `truth` (8 cm, 0.6 deg drift).
+  const SE2 truth(4, 2, 0.0), reported(4.06, 1.95, 0.01);
+  MapKeyframe kf = Observe(w, truth, &rng);
+  kf.world_from_keyframe = reported;
+  const auto r = site.Upload({kf});
+  EXPECT_EQ(r.stats.keyframes_registered, 1);
+  EXPECT_EQ(r.stats.added, 0);
+  EXPECT_EQ(site.All().size(), lines_before);
+  double worst = 0.0;
+  for (const LineFeature& l : w.lines) {
+    for (const MapLine& m : site.Near(l)) {
+      worst = std::max({worst, std::abs(l.SignedDistance(m.p0)), std::abs(l.SignedDistance(m.p1))});
+    }
+  }
+  EXPECT_LT(worst, 0.01);
+}
+
+}  // namespace
+}  // namespace lessmap::server
