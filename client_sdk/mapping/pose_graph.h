@@ -1,0 +1,78 @@
+// SE(2) pose graph (DESIGN.md section 9): keyframe poses world_from_keyframe linked by
+// odometry factors (fused registration + wheel/gyro), IMU yaw factors (preintegrated gyro)
+// and loop-closure factors with a robust loss. Solved with Ceres; the first pose is fixed.
+// Not thread safe: one owner builds and solves it.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/geometry/se2.h"
+
+namespace lessmap {
+
+struct PoseGraphOptions {
+  int max_iterations = 50;
+  // Cauchy scale on whitened loop residuals (sigma units), annealed from the initial value
+  // down to the final one (graduated non-convexity).
+  double loop_loss_scale_initial = 64.0;
+  double loop_loss_scale = 1.0;
+  // A loop whose whitened residual norm after solving exceeds this is reported as rejected
+  // (chi-square with 3 DOF: 16.3 is the 99.9% quantile).
+  double loop_reject_chi2 = 16.3;
+};
+
+struct LoopReport {
+  int from = 0, to = 0;
+  double chi2 = 0.0;  // whitened squared residual after the solve
+  bool rejected = false;
+};
+
+class PoseGraph {
+ public:
+  explicit PoseGraph(PoseGraphOptions options = {}) : options_(options) {}
+
+  // Adds a node with an initial estimate; returns its index.
+  int AddNode(const SE2& world_from_node);
+  // Relative measurement from_T_to with its 3x3 covariance (x, y, yaw).
+  void AddOdometry(int from, int to, const SE2& from_T_to, const Eigen::Matrix3d& covariance);
+  // Relative yaw from preintegrated gyro between two nodes.
+  void AddYaw(int from, int to, double delta_yaw, double sigma_rad);
+  // A loop closure (robust loss); the same parameterization as odometry.
+  void AddLoop(int from, int to, const SE2& from_T_to, const Eigen::Matrix3d& covariance);
+
+  // Optimizes all nodes but node 0 (fixed: the gauge freedom of SE(2) has to be removed, and
+  // the map frame is defined by the first keyframe). Returns false if Ceres failed.
+  bool Optimize(std::vector<LoopReport>* loops = nullptr);
+  // Removes loops reported rejected in the last Optimize and solves again.
+  bool OptimizeRejectingOutliers(std::vector<LoopReport>* loops = nullptr);
+
+  size_t num_nodes() const { return nodes_.size(); }
+  SE2 node(int i) const { return SE2(nodes_[i][0], nodes_[i][1], nodes_[i][2]); }
+  void set_node(int i, const SE2& p) { nodes_[i] = {p.x(), p.y(), p.yaw()}; }
+
+ private:
+  bool SolveOnce(double loop_scale);
+
+  struct Edge {
+    int from, to;
+    SE2 measurement;
+    Eigen::Matrix3d sqrt_information;
+    bool loop;
+    bool active = true;
+  };
+  struct YawEdge {
+    int from, to;
+    double delta, sigma;
+  };
+
+  PoseGraphOptions options_;
+  std::vector<std::array<double, 3>> nodes_;
+  std::vector<Edge> edges_;
+  std::vector<YawEdge> yaw_edges_;
+};
+
+}  // namespace lessmap

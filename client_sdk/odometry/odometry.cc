@@ -1,0 +1,114 @@
+#include "client_sdk/odometry/odometry.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace lessmap {
+
+Odometry::Odometry(OdometryOptions options) : options_(options) {
+  bias_var_ = options_.gyro_bias_sigma_radps * options_.gyro_bias_sigma_radps;
+}
+
+void Odometry::AddImu(const ImuSample& s) {
+  if (imu_.empty() || s.timestamp_ns > imu_.back().timestamp_ns) imu_.push_back(s);
+}
+
+void Odometry::AddWheel(const WheelSample& s) {
+  if (wheel_.empty() || s.timestamp_ns > wheel_.back().timestamp_ns) wheel_.push_back(s);
+}
+
+PreintegratedMotion Odometry::Preintegrated(int64_t start_ns, int64_t end_ns) const {
+  return Preintegrate(imu_, wheel_, start_ns, end_ns, bias_, options_.noise);
+}
+
+void Odometry::DropOldSamples(int64_t before_ns) {
+  // Keep a margin so preintegration of the last interval still has its bracketing samples.
+  const int64_t keep = before_ns - 2'000'000'000LL;
+  auto drop = [keep](auto* v) {
+    auto it = std::find_if(v->begin(), v->end(), [keep](const auto& s) { return s.timestamp_ns >= keep; });
+    if (it != v->begin()) v->erase(v->begin(), it);
+  };
+  drop(&imu_);
+  drop(&wheel_);
+}
+
+OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
+  OdometryResult out;
+  out.timestamp_ns = frame.timestamp_ns;
+  if (!initialized_) {
+    initialized_ = true;
+    last_ns_ = ref_ns_ = frame.timestamp_ns;
+    last_pose_ = ref_pose_ = SE2();
+    ref_target_ = RegistrationTarget::FromFrame(frame);
+    out.new_reference = true;
+    out.gyro_bias_radps = bias_;
+    return out;
+  }
+  // Predict with wheels and gyro.
+  const PreintegratedMotion pre = Preintegrated(last_ns_, frame.timestamp_ns);
+  const SE2 predicted = last_pose_ * pre.delta;
+  out.predicted_odom_from_body = predicted;
+
+  // Register to the reference keyframe, the prediction as initial guess and prior. The prior
+  // on ref_from_body is the preintegrated increment, whose covariance rotates into the
+  // reference frame; the reference's own pose is fixed here.
+  const SE2 ref_from_pred = ref_pose_.inverse() * predicted;
+  RegistrationPrior prior;
+  prior.target_from_source = ref_from_pred;
+  {
+    const SE2 ref_from_last = ref_pose_.inverse() * last_pose_;
+    Eigen::Matrix3d rot = Eigen::Matrix3d::Identity();
+    rot.topLeftCorner<2, 2>() = ref_from_last.rotation();
+    Eigen::Matrix3d cov = rot * pre.covariance * rot.transpose();
+    cov += Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal();  // floor: keeps the inverse finite
+    prior.information = cov.inverse();
+  }
+  SE2 ref_from_body = ref_from_pred;
+  Eigen::Matrix3d rel_cov = pre.covariance;
+  if (!ref_target_.empty() && !frame.points.empty()) {
+    const RegistrationResult r =
+        Register(frame.points, ref_target_, ref_from_pred, options_.registration, &prior);
+    out.inlier_ratio = r.inlier_ratio;
+    out.iterations = r.iterations;
+    out.degenerate = r.degenerate;
+    if (r.converged && r.inlier_ratio >= options_.min_inlier_ratio) {
+      ref_from_body = r.target_from_source;
+      rel_cov = r.covariance;
+      out.registered = true;
+    }
+  }
+  const SE2 pose = ref_pose_ * ref_from_body;
+
+  // Gyro bias: the registered yaw increment vs the gyro's, as a measurement of the bias.
+  const double dt = static_cast<double>(frame.timestamp_ns - last_ns_) * 1e-9;
+  bias_var_ += options_.gyro_bias_walk_radps * options_.gyro_bias_walk_radps * dt;
+  if (out.registered && !out.degenerate && dt > 1e-3) {
+    const double yaw_reg = NormalizeAngle(pose.yaw() - last_pose_.yaw());
+    const double yaw_gyro = pre.delta.yaw();
+    const double z = (yaw_gyro - yaw_reg) / dt;  // observed bias error
+    const double r_var = (rel_cov(2, 2) + pre.covariance(2, 2)) / (dt * dt);
+    const double k = bias_var_ / (bias_var_ + r_var);
+    bias_ += k * z;
+    bias_var_ *= (1.0 - k);
+  }
+  out.gyro_bias_radps = bias_;
+
+  out.reference_covariance = rel_cov;
+  out.odom_from_body = pose;
+  last_pose_ = pose;
+  last_ns_ = frame.timestamp_ns;
+
+  // New reference keyframe when far enough from the current one.
+  const SE2 moved = ref_pose_.inverse() * pose;
+  if (moved.translation().norm() > options_.keyframe_distance_m ||
+      std::abs(moved.yaw()) > options_.keyframe_angle_rad || !out.registered) {
+    ref_pose_ = pose;
+    ref_ns_ = frame.timestamp_ns;
+    ref_target_ = RegistrationTarget::FromFrame(frame);
+    out.new_reference = true;
+  }
+  DropOldSamples(frame.timestamp_ns);
+  return out;
+}
+
+}  // namespace lessmap

@@ -1,0 +1,82 @@
+// Odometry (DESIGN.md section 7, paper III-D): each frame's contour points are registered to
+// the current reference keyframe's features with the normal-assisted point-to-line engine,
+// initialised and constrained by planar preintegration of gyro yaw rate and wheel speed. The
+// prior enters the registration as information, so directions the markings leave
+// unobservable (a corridor of parallel lines) follow the wheels and gyro. The gyro z bias is
+// re-estimated from the registered yaw by a scalar Kalman filter.
+//
+// Frames: the odometry frame O is the body frame at the first processed frame.
+// Thread safety: not thread safe; one owner feeds it in time order.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <vector>
+
+#include "client_sdk/odometry/wheel_gyro_preintegration.h"
+#include "common/geometry/features.h"
+#include "common/geometry/se2.h"
+#include "common/registration/point_to_line.h"
+#include "common/sensor/samples.h"
+
+namespace lessmap {
+
+struct OdometryOptions {
+  RegistrationOptions registration;
+  PreintegrationNoise noise;
+  // A new reference keyframe when the frame moved this far from the current one.
+  double keyframe_distance_m = 1.0;
+  double keyframe_angle_rad = 0.15;
+  // Registration results with fewer inliers than this fraction fall back to the prediction.
+  double min_inlier_ratio = 0.3;
+  // Gyro bias filter: initial sigma and random walk per second.
+  double gyro_bias_sigma_radps = 0.005;
+  double gyro_bias_walk_radps = 2e-4;
+};
+
+struct OdometryResult {
+  int64_t timestamp_ns = 0;
+  SE2 odom_from_body;                         // pose in O
+  // Covariance of the pose relative to the reference keyframe it was registered to.
+  Eigen::Matrix3d reference_covariance = Eigen::Matrix3d::Zero();
+  SE2 predicted_odom_from_body;               // wheels + gyro only
+  bool registered = false;                    // registration result used
+  bool degenerate = false;
+  double inlier_ratio = 0.0;
+  int iterations = 0;
+  double gyro_bias_radps = 0.0;
+  bool new_reference = false;                 // this frame became the reference keyframe
+};
+
+class Odometry {
+ public:
+  explicit Odometry(OdometryOptions options = {});
+
+  void AddImu(const ImuSample& s);
+  void AddWheel(const WheelSample& s);
+  // Processes one frame (features in B). Call after the IMU/wheel samples up to its time.
+  OdometryResult ProcessFrame(const FrameFeatures& frame);
+
+  // Preintegrated motion between two times with the current bias (for graph factors).
+  PreintegratedMotion Preintegrated(int64_t start_ns, int64_t end_ns) const;
+  double gyro_bias() const { return bias_; }
+
+ private:
+  void DropOldSamples(int64_t before_ns);
+
+  OdometryOptions options_;
+  std::vector<ImuSample> imu_;
+  std::vector<WheelSample> wheel_;
+  bool initialized_ = false;
+  int64_t last_ns_ = 0;
+  SE2 last_pose_;
+  // Reference keyframe: its pose in O and its registration target.
+  SE2 ref_pose_;
+  int64_t ref_ns_ = 0;
+  RegistrationTarget ref_target_;
+  double bias_ = 0.0;
+  double bias_var_ = 0.0;
+};
+
+}  // namespace lessmap
