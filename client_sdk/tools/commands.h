@@ -1,0 +1,18 @@
+// Subcommands of the `lessmap` tool. Each lives in its own cmd_<name>.cc and registers its
+// CLI11 subcommand; the callback runs when it is selected. Add a subcommand by writing a
+// Register<Name>Command function here and calling it from lessmap_main.cc.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace lessmap::tools {
+
+// Registers `extract`.
+void RegisterExtractCommand(CLI::App& app);
+// Registers `eval` (with `eval frontend`; `eval traj` and others attach to the same parent).
+CLI::App* RegisterEvalCommand(CLI::App& app);
+
+// Exit code a subcommand callback reports through CLI::RuntimeError.
+inline constexpr int kExitFailure = 1;
+
+}  // namespace lessmap::tools

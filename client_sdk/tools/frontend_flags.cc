@@ -1,0 +1,57 @@
+#include "client_sdk/tools/frontend_flags.h"
+
+#include <algorithm>
+#include <cstdlib>
+
+#include "absl/strings/str_cat.h"
+
+namespace lessmap::tools {
+
+void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
+  cmd->add_option("--segmenter", flags->segmenter,
+                  "classical (RGB, default), labels (the data set's label masks) or dnn")
+      ->check(CLI::IsMember({"classical", "labels", "dnn"}));
+  cmd->add_option("--model", flags->model_path, "ONNX model for --segmenter dnn");
+  cmd->add_option("--cell", flags->cell_m, "bird's-eye cell size [m]")->check(CLI::Range(0.005, 0.2));
+}
+
+absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags) {
+  SegmenterOptions so;
+  so.name = flags.segmenter;
+  so.dataset_dir = dataset.dir();
+  so.dnn.model_path = flags.model_path;
+  if (so.name == "labels" && !dataset.has_labels())
+    return absl::FailedPreconditionError(
+        absl::StrCat("data set ", dataset.dir(), " has no label masks (*_label.png)"));
+  auto segmenter = CreateSegmenter(so);
+  if (!segmenter.ok()) return segmenter.status();
+  FrontEndOptions options;
+  options.grid.cell_m = flags.cell_m;
+  return FrontEnd::Create(dataset.rig(), options, std::move(*segmenter));
+}
+
+absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, size_t frame) {
+  std::vector<cv::Mat> images;
+  for (size_t c = 0; c < dataset.rig().cameras.size(); ++c) {
+    auto img = dataset.LoadImage(frame, c);
+    if (!img.ok()) return img.status();
+    images.push_back(std::move(*img));
+  }
+  return images;
+}
+
+absl::StatusOr<StampedPose> GroundTruthPose(const Dataset& dataset, int64_t t) {
+  const auto& gt = dataset.ground_truth();
+  if (gt.empty()) return absl::NotFoundError(absl::StrCat("data set ", dataset.dir(), " has no ground truth"));
+  auto it = std::lower_bound(gt.begin(), gt.end(), t,
+                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
+  const StampedPose* best = nullptr;
+  if (it != gt.end()) best = &*it;
+  if (it != gt.begin() && (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
+    best = &*std::prev(it);
+  if (std::llabs(best->timestamp_ns - t) > 5'000'000)
+    return absl::NotFoundError(absl::StrCat("no ground-truth pose within 5 ms of ", t));
+  return *best;
+}
+
+}  // namespace lessmap::tools

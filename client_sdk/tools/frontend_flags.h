@@ -1,0 +1,32 @@
+// Flags and helpers shared by the subcommands that run the perception front end.
+#pragma once
+
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "absl/status/statusor.h"
+#include "common/frontend/front_end.h"
+#include "common/io/dataset.h"
+
+namespace lessmap::tools {
+
+struct FrontEndFlags {
+  std::string segmenter = "classical";
+  std::string model_path;  // ONNX model for --segmenter dnn
+  double cell_m = 0.025;
+};
+
+// Adds --segmenter, --model and --cell to `cmd`.
+void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
+
+// Builds the front end for the data set's calibration.
+absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags);
+
+// Loads the four images of frame `frame`.
+absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, size_t frame);
+
+// Ground-truth world_from_body at `timestamp_ns` (nearest recorded pose within 5 ms).
+absl::StatusOr<StampedPose> GroundTruthPose(const Dataset& dataset, int64_t timestamp_ns);
+
+}  // namespace lessmap::tools
