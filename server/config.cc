@@ -1,0 +1,104 @@
+#include "server/config.h"
+
+#include <set>
+
+#include <yaml-cpp/yaml.h>
+
+#include "absl/strings/str_cat.h"
+
+namespace lessmap::server {
+namespace {
+
+absl::Status CheckKeys(const YAML::Node& node, const std::string& where,
+                       const std::set<std::string>& allowed) {
+  if (!node.IsMap()) return absl::InvalidArgumentError(absl::StrCat(where, ": expected a map"));
+  for (const auto& kv : node) {
+    const std::string k = kv.first.as<std::string>();
+    if (!allowed.count(k)) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": unknown key '", k, "'"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+template <typename T>
+void Read(const YAML::Node& n, const char* key, T* out) {
+  if (n[key]) *out = n[key].as<T>();
+}
+
+}  // namespace
+
+absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
+  try {
+    const YAML::Node root = YAML::LoadFile(path);
+    if (root.IsNull()) return absl::OkStatus();
+    absl::Status st = CheckKeys(root, path,
+                                {"listen", "db", "tile_size_m", "sqlite_synchronous", "tls",
+                                 "sites", "limits", "merge"});
+    if (!st.ok()) return st;
+    Read(root, "listen", &c->listen);
+    Read(root, "db", &c->db);
+    Read(root, "tile_size_m", &c->tile_size_m);
+    Read(root, "sqlite_synchronous", &c->sqlite_synchronous);
+    if (const YAML::Node tls = root["tls"]) {
+      if (!(st = CheckKeys(tls, path + ": tls", {"cert", "key"})).ok()) return st;
+      Read(tls, "cert", &c->tls_cert);
+      Read(tls, "key", &c->tls_key);
+    }
+    if (const YAML::Node sites = root["sites"]) {
+      for (const auto& s : sites) {
+        if (!(st = CheckKeys(s, path + ": sites[]", {"name", "tile_size_m"})).ok()) return st;
+        SiteConfig sc;
+        sc.tile_size_m = c->tile_size_m;
+        Read(s, "name", &sc.name);
+        Read(s, "tile_size_m", &sc.tile_size_m);
+        c->sites.push_back(sc);
+      }
+    }
+    if (const YAML::Node l = root["limits"]) {
+      if (!(st = CheckKeys(l, path + ": limits",
+                           {"max_message_bytes", "max_keyframes_per_upload",
+                            "max_lines_per_keyframe", "max_mask_cells", "max_coordinate_m",
+                            "max_radius_m", "max_known_tiles", "max_upload_queue",
+                            "rate_limit_rps", "rate_limit_burst", "max_string_bytes"}))
+               .ok()) {
+        return st;
+      }
+      ServerLimits& x = c->limits;
+      Read(l, "max_message_bytes", &x.max_message_bytes);
+      Read(l, "max_keyframes_per_upload", &x.max_keyframes_per_upload);
+      Read(l, "max_lines_per_keyframe", &x.max_lines_per_keyframe);
+      Read(l, "max_mask_cells", &x.max_mask_cells);
+      Read(l, "max_coordinate_m", &x.max_coordinate_m);
+      Read(l, "max_radius_m", &x.max_radius_m);
+      Read(l, "max_known_tiles", &x.max_known_tiles);
+      Read(l, "max_upload_queue", &x.max_upload_queue);
+      Read(l, "rate_limit_rps", &x.rate_limit_rps);
+      Read(l, "rate_limit_burst", &x.rate_limit_burst);
+      Read(l, "max_string_bytes", &x.max_string_bytes);
+    }
+    if (const YAML::Node m = root["merge"]) {
+      if (!(st = CheckKeys(m, path + ": merge",
+                           {"max_vote_log_odds", "max_log_odds", "publish_log_odds",
+                            "miss_log_odds", "remove_log_odds", "min_observed_fraction",
+                            "register_keyframes", "registration_min_overlap"}))
+               .ok()) {
+        return st;
+      }
+      MergeOptions& o = c->merge;
+      Read(m, "max_vote_log_odds", &o.max_vote_log_odds);
+      Read(m, "max_log_odds", &o.max_log_odds);
+      Read(m, "publish_log_odds", &o.publish_log_odds);
+      Read(m, "miss_log_odds", &o.miss_log_odds);
+      Read(m, "remove_log_odds", &o.remove_log_odds);
+      Read(m, "min_observed_fraction", &o.min_observed_fraction);
+      Read(m, "register_keyframes", &o.register_keyframes);
+      Read(m, "registration_min_overlap", &o.registration_min_overlap);
+    }
+  } catch (const YAML::Exception& e) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ": ", e.what()));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace lessmap::server
