@@ -1,0 +1,112 @@
+#include "common/eval/map_eval.h"
+
+#include <cmath>
+
+#include "common/registration/segment_index.h"
+
+namespace lessmap {
+namespace {
+
+// Distance from `p` to the nearest line of `index` whose normal agrees with `n`, or a large
+// number when none lies within reach.
+double NearestAgreeing(const SegmentIndex& index, const std::vector<Eigen::Vector2d>& normals,
+                       const Eigen::Vector2d& p, const Eigen::Vector2d& n, double min_cos) {
+  double best = 1e9;
+  const SegmentIndex::Range r = index.Candidates(p);
+  for (const int32_t* it = r.begin; it != r.end; ++it) {
+    if (normals[*it].dot(n) < min_cos) continue;
+    best = std::min(best, index.SegmentDistanceSq(*it, p));
+  }
+  return std::sqrt(best);
+}
+
+template <typename Fn>
+void Sample(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double step, Fn&& fn) {
+  const double len = (b - a).norm();
+  const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
+  for (int i = 0; i < n; ++i) fn(a + (b - a) * ((i + 0.5) / n), len / n);
+}
+
+}  // namespace
+
+MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& truth,
+                          const SE2& world_from_map, const std::vector<StampedPose>& route,
+                          const MapEvalOptions& o) {
+  MapEvalResult res;
+  const double min_cos = std::cos(o.max_normal_angle_rad);
+  // Map lines in W.
+  std::vector<LineFeature> map_w;
+  std::vector<Eigen::Vector2d> map_normals;
+  for (const MapLine& m : map) {
+    LineFeature f;
+    f.p0 = world_from_map * m.p0;
+    f.p1 = world_from_map * m.p1;
+    f.normal = world_from_map.Rotate(m.normal);
+    map_w.push_back(f);
+    map_normals.push_back(f.normal);
+  }
+  std::vector<LineFeature> edges;
+  std::vector<Eigen::Vector2d> edge_normals;
+  for (const MarkingEdge& e : truth.edges) {
+    LineFeature f;
+    f.p0 = e.a;
+    f.p1 = e.b;
+    f.normal = e.normal;
+    edges.push_back(f);
+    edge_normals.push_back(e.normal);
+  }
+  SegmentIndex edge_index, map_index;
+  edge_index.Build(edges, 0.25, o.tolerance_m);
+  map_index.Build(map_w, 0.25, o.tolerance_m);
+
+  double good = 0.0, sq = 0.0, nsq = 0.0;
+  for (const LineFeature& f : map_w) {
+    Sample(f.p0, f.p1, o.sample_step_m, [&](const Eigen::Vector2d& p, double w) {
+      res.map_length_m += w;
+      const double d = NearestAgreeing(edge_index, edge_normals, p, f.normal, min_cos);
+      if (d <= o.tolerance_m) {
+        good += w;
+        sq += d * d;
+        nsq += 1.0;
+      }
+    });
+  }
+  res.map_lines = map.size();
+  res.precision = res.map_length_m > 0 ? good / res.map_length_m : 0.0;
+  res.rms_m = nsq > 0 ? std::sqrt(sq / nsq) : 0.0;
+
+  // Reachable edges: near the route (subsampled every ~0.5 m).
+  std::vector<Eigen::Vector2d> route_pts;
+  for (const StampedPose& p : route) {
+    const Eigen::Vector2d q = p.Planar().translation();
+    if (route_pts.empty() || (route_pts.back() - q).norm() > 0.5) route_pts.push_back(q);
+  }
+  LineFeature dummy;
+  std::vector<LineFeature> route_segs;
+  for (const auto& q : route_pts) {
+    dummy.p0 = q;
+    dummy.p1 = q + Eigen::Vector2d(1e-3, 0);
+    route_segs.push_back(dummy);
+  }
+  SegmentIndex route_index;
+  route_index.Build(route_segs, 1.0, o.reach_m);
+  double covered = 0.0;
+  for (size_t i = 0; i < edges.size(); ++i) {
+    Sample(edges[i].p0, edges[i].p1, o.sample_step_m, [&](const Eigen::Vector2d& p, double w) {
+      if (!route_pts.empty()) {
+        bool near = false;
+        const SegmentIndex::Range r = route_index.Candidates(p);
+        for (const int32_t* it = r.begin; it != r.end && !near; ++it)
+          near = route_index.SegmentDistanceSq(*it, p) <= o.reach_m * o.reach_m;
+        if (!near) return;
+      }
+      res.reachable_edge_length_m += w;
+      if (NearestAgreeing(map_index, map_normals, p, edge_normals[i], min_cos) <= o.tolerance_m)
+        covered += w;
+    });
+  }
+  res.recall = res.reachable_edge_length_m > 0 ? covered / res.reachable_edge_length_m : 0.0;
+  return res;
+}
+
+}  // namespace lessmap

@@ -1,0 +1,44 @@
+// Map quality against the world's marking edges (DESIGN.md section 17, issue: precision and
+// recall within 5 cm). Evaluation only: reads ground truth.
+//
+// precision: fraction of map line length (sampled every 2 cm) within `tolerance_m` of a true
+//            marking edge whose outward normal agrees with the line's;
+// recall:    fraction of reachable true edge length (sampled every 2 cm) within
+//            `tolerance_m` of a map line with an agreeing normal. Reachable: within
+//            `reach_m` of the ground-truth route (the ground a camera could see).
+// rms:       RMS distance of the matched map samples.
+#pragma once
+
+#include <vector>
+
+#include "common/eval/ground_truth.h"
+#include "common/geometry/se2.h"
+#include "common/io/tum.h"
+#include "common/map/map_line.h"
+
+namespace lessmap {
+
+struct MapEvalOptions {
+  double tolerance_m = 0.05;
+  double reach_m = 6.0;
+  double sample_step_m = 0.02;
+  double max_normal_angle_rad = 0.5;
+};
+
+struct MapEvalResult {
+  double precision = 0.0;
+  double recall = 0.0;
+  double rms_m = 0.0;
+  double map_length_m = 0.0;
+  double reachable_edge_length_m = 0.0;
+  size_t map_lines = 0;
+};
+
+// `world_from_map` moves the map into the ground-truth world frame (identity when the map
+// was built in W; else the alignment of the estimated trajectory onto ground truth).
+// `route` are ground-truth poses; empty = every edge is reachable.
+MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& truth,
+                          const SE2& world_from_map, const std::vector<StampedPose>& route,
+                          const MapEvalOptions& options = {});
+
+}  // namespace lessmap
