@@ -106,7 +106,7 @@ FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const S
     }
   }
   // Recall: sample visible true edges within the radius.
-  const SegmentIndex line_index(lines_w, o_.recall_tolerance_m);
+  const EdgeGridIndex line_index(lines_w, o_.recall_tolerance_m);
   const Eigen::Vector2d centre = world_from_body.translation();
   const double r = o_.recall_radius_m;
   for (const MarkingEdge& t : gt_.edges) {

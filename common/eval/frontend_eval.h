@@ -69,7 +69,7 @@ class FrontEndEvaluator {
   std::vector<Eigen::Vector3d> camera_positions_;  // B
   StitchOptions stitch_;
   FrontEndEvalOptions o_;
-  SegmentIndex edge_index_;
+  EdgeGridIndex edge_index_;
   std::vector<Eigen::AlignedBox2d> occluder_boxes_;
   FrontEndScore total_;
 };

@@ -141,7 +141,7 @@ absl::StatusOr<GroundTruth> LoadGroundTruth(const std::string& path) {
   return GroundTruthFromFeatures(*features);
 }
 
-SegmentIndex::SegmentIndex(const std::vector<MarkingEdge>& edges, double max_query_radius_m,
+EdgeGridIndex::EdgeGridIndex(const std::vector<MarkingEdge>& edges, double max_query_radius_m,
                            double cell_m)
     : cell_m_(cell_m) {
   for (size_t i = 0; i < edges.size(); ++i) {
@@ -158,7 +158,7 @@ SegmentIndex::SegmentIndex(const std::vector<MarkingEdge>& edges, double max_que
   }
 }
 
-int64_t SegmentIndex::Key(const Eigen::Vector2d& p) const {
+int64_t EdgeGridIndex::Key(const Eigen::Vector2d& p) const {
   const int64_t ix = std::floor(p.x() / cell_m_), iy = std::floor(p.y() / cell_m_);
   return (ix << 32) ^ (iy & 0xffffffff);
 }

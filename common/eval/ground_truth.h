@@ -58,10 +58,10 @@ absl::StatusOr<GroundTruth> LoadGroundTruth(const std::string& world_geojson_pat
 bool InsideRings(const std::vector<std::vector<Eigen::Vector2d>>& rings, const Eigen::Vector2d& p);
 
 // A uniform-grid index of segments for radius queries (evaluation helper).
-class SegmentIndex {
+class EdgeGridIndex {
  public:
   // `max_query_radius_m`: the largest radius Query() will be asked for.
-  SegmentIndex(const std::vector<MarkingEdge>& edges, double max_query_radius_m,
+  EdgeGridIndex(const std::vector<MarkingEdge>& edges, double max_query_radius_m,
                double cell_m = 1.0);
   // Calls `fn(edge_index)` for every edge that may lie within the radius of `p`.
   template <typename Fn>

@@ -99,16 +99,13 @@ FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat&
     if (std::abs(cv::contourArea(cont)) < min_area_cells) continue;
     const bool hole = hierarchy[ci][3] >= 0;
 
-    // Class by majority; confidence; positions in B.
+    // Confidence and positions in B.
     int white = 0, yellow = 0;
     double conf_sum = 0.0;
     pts.resize(n);
     double area2 = 0.0;
     for (int i = 0; i < n; ++i) {
       const cv::Point& q = cont[i];
-      const Label v = static_cast<Label>(label.at<uint8_t>(q));
-      white += v == Label::kWhitePaint;
-      yellow += v == Label::kYellowPaint;
       pts[i].position = grid.CellToBody(q.x, q.y);
       pts[i].confidence = confidence.at<float>(q);
       pts[i].artificial = bad_.at<uint8_t>(q) != 0;
@@ -123,6 +120,17 @@ FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat&
       const Eigen::Vector2d t =
           (pts[(i + hw) % n].position - pts[(i - hw + n) % n].position).normalized();
       pts[i].normal = right_is_out ? Eigen::Vector2d(t.y(), -t.x()) : Eigen::Vector2d(-t.y(), t.x());
+    }
+    // Class by majority, voted by the cells 1.5 cells inside the edge: edge cells mix paint
+    // and ground colour.
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d inside =
+          Eigen::Vector2d(cont[i].x, cont[i].y) - 1.5 * BevGrid::BodyDirToCell(pts[i].normal);
+      const int col = std::clamp(static_cast<int>(std::lround(inside.x())), 0, label.cols - 1);
+      const int row = std::clamp(static_cast<int>(std::lround(inside.y())), 0, label.rows - 1);
+      const Label v = static_cast<Label>(label.at<uint8_t>(row, col));
+      white += v == Label::kWhitePaint;
+      yellow += v == Label::kYellowPaint;
     }
     for (int i = 0; i < n; ++i) pts[i].position += 0.5 * cell * pts[i].normal;
 

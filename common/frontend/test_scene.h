@@ -6,6 +6,7 @@
 #include <cmath>
 #include <functional>
 #include <random>
+#include <vector>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -80,6 +81,39 @@ inline cv::Mat RenderCamera(const CameraInfo& cam, const GroundTexture& texture,
     }
   }
   return img;
+}
+
+// A parking aisle in body coordinates: slot lines (15 cm, white) every 2.5 m on both sides
+// from |y| = 2.5 m to 7.5 m, and a yellow lane line (12 cm) along y = 0.9 .. 1.02 m ahead
+// of x = 5 m. Rectangles as (centre, half length along x, half width along y).
+struct TestStripe {
+  Eigen::Vector2d centre;
+  Eigen::Vector2d half;  // half extent along x and y
+  bool yellow = false;
+};
+inline std::vector<TestStripe> ParkingStripes() {
+  std::vector<TestStripe> s;
+  for (double x = -7.5; x <= 10.0; x += 2.5) {
+    s.push_back({{x, 5.0}, {0.075, 2.5}, false});
+    s.push_back({{x + 1.2, -5.0}, {0.075, 2.5}, false});
+  }
+  s.push_back({{8.0, 0.96}, {3.0, 0.06}, true});
+  return s;
+}
+
+// Asphalt (grey, with a deterministic texture) and the stripes' paint.
+inline GroundTexture ParkingTexture(const std::vector<TestStripe>& stripes) {
+  return [stripes](const Eigen::Vector2d& p) {
+    for (const TestStripe& s : stripes) {
+      const Eigen::Vector2d d = (p - s.centre).cwiseAbs();
+      if (d.x() <= s.half.x() && d.y() <= s.half.y())
+        return s.yellow ? cv::Vec3b(40, 190, 215) : cv::Vec3b(215, 215, 215);
+    }
+    const double n = 8.0 * std::sin(7.3 * p.x() + 2.1 * std::sin(3.1 * p.y())) *
+                     std::cos(5.7 * p.y() - 1.3 * p.x());
+    const uint8_t g = cv::saturate_cast<uint8_t>(95.0 + n);
+    return cv::Vec3b(g, g, static_cast<uint8_t>(g + 3));
+  };
 }
 
 }  // namespace lessmap::testing
