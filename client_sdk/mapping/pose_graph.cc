@@ -61,6 +61,27 @@ class RelativeYawCost {
   double delta_, sigma_;
 };
 
+// Residual r = sqrt_info * [p - p_meas ; wrap(yaw - yaw_meas)] (world frame).
+class PosePriorCost {
+ public:
+  PosePriorCost(const SE2& pose, const Eigen::Matrix3d& sqrt_information)
+      : x_(pose.x()), y_(pose.y()), yaw_(pose.yaw()), sqrt_info_(sqrt_information) {}
+  template <typename T>
+  bool operator()(const T* a, T* residual) const {
+    Eigen::Matrix<T, 3, 1> r(a[0] - T(x_), a[1] - T(y_), WrapAngle(a[2] - T(yaw_)));
+    Eigen::Map<Eigen::Matrix<T, 3, 1>> out(residual);
+    out = sqrt_info_.template cast<T>() * r;
+    return true;
+  }
+  static ceres::CostFunction* Create(const SE2& pose, const Eigen::Matrix3d& sqrt_info) {
+    return new ceres::AutoDiffCostFunction<PosePriorCost, 3, 3>(new PosePriorCost(pose, sqrt_info));
+  }
+
+ private:
+  double x_, y_, yaw_;
+  Eigen::Matrix3d sqrt_info_;
+};
+
 Eigen::Matrix3d SqrtInformation(const Eigen::Matrix3d& covariance) {
   const Eigen::Matrix3d info = covariance.inverse();
   // Upper-triangular factor U with U^T U = info, so |U r|^2 = r^T info r.
@@ -83,6 +104,10 @@ void PoseGraph::AddYaw(int from, int to, double delta, double sigma) {
   yaw_edges_.push_back({from, to, delta, sigma});
 }
 
+void PoseGraph::AddPrior(int node, const SE2& pose, const Eigen::Matrix3d& cov) {
+  priors_.push_back({node, pose, SqrtInformation(cov)});
+}
+
 void PoseGraph::AddLoop(int from, int to, const SE2& m, const Eigen::Matrix3d& cov) {
   edges_.push_back({from, to, m, SqrtInformation(cov), true});
 }
@@ -98,9 +123,15 @@ bool PoseGraph::SolveOnce(double loop_scale) {
   for (const YawEdge& e : yaw_edges_)
     problem.AddResidualBlock(RelativeYawCost::Create(e.delta, e.sigma), nullptr,
                              nodes_[e.from].data(), nodes_[e.to].data());
-  // Gauge freedom: the graph only constrains relative poses, so node 0 is held fixed; it
-  // defines the map frame.
-  if (problem.HasParameterBlock(nodes_[0].data())) problem.SetParameterBlockConstant(nodes_[0].data());
+  for (const PriorEdge& e : priors_)
+    problem.AddResidualBlock(PosePriorCost::Create(e.pose, e.sqrt_information), nullptr,
+                             nodes_[e.node].data());
+  // Gauge freedom: relative factors alone leave the whole graph free to move, so without
+  // absolute priors node 0 is held fixed; it defines the map frame.
+  if (priors_.empty() && problem.HasParameterBlock(nodes_[0].data()))
+    problem.SetParameterBlockConstant(nodes_[0].data());
+  for (int c : constant_)
+    if (problem.HasParameterBlock(nodes_[c].data())) problem.SetParameterBlockConstant(nodes_[c].data());
   ceres::Solver::Options so;
   so.max_num_iterations = options_.max_iterations;
   so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;

@@ -44,8 +44,14 @@ class PoseGraph {
   // A loop closure (robust loss); the same parameterization as odometry.
   void AddLoop(int from, int to, const SE2& from_T_to, const Eigen::Matrix3d& covariance);
 
-  // Optimizes all nodes but node 0 (fixed: the gauge freedom of SE(2) has to be removed, and
-  // the map frame is defined by the first keyframe). Returns false if Ceres failed.
+  // An absolute pose measurement of a node (frame-to-map localization) with its covariance.
+  void AddPrior(int node, const SE2& world_from_node, const Eigen::Matrix3d& covariance);
+  // Holds a node fixed (older states of a sliding window).
+  void SetConstant(int node) { constant_.push_back(node); }
+
+  // Optimizes the nodes. Without priors node 0 is held fixed: the gauge freedom of SE(2) has
+  // to be removed, and the map frame is defined by the first keyframe. With priors the
+  // graph is anchored by them. Returns false if Ceres failed.
   bool Optimize(std::vector<LoopReport>* loops = nullptr);
   // Removes loops reported rejected in the last Optimize and solves again.
   bool OptimizeRejectingOutliers(std::vector<LoopReport>* loops = nullptr);
@@ -68,11 +74,18 @@ class PoseGraph {
     int from, to;
     double delta, sigma;
   };
+  struct PriorEdge {
+    int node;
+    SE2 pose;
+    Eigen::Matrix3d sqrt_information;
+  };
 
   PoseGraphOptions options_;
   std::vector<std::array<double, 3>> nodes_;
   std::vector<Edge> edges_;
   std::vector<YawEdge> yaw_edges_;
+  std::vector<PriorEdge> priors_;
+  std::vector<int> constant_;
 };
 
 }  // namespace lessmap

@@ -12,6 +12,11 @@ void RegisterExtractCommand(CLI::App& app);
 // Registers `eval` (with `eval frontend`; `eval traj` and others attach to the same parent).
 CLI::App* RegisterEvalCommand(CLI::App& app);
 
+// Registers `map` (cmd_map.cc).
+void RegisterMapCommand(CLI::App& app);
+// Attaches `eval traj` and `eval map` to the `eval` parent (cmd_eval_mapping.cc).
+void RegisterEvalMappingCommands(CLI::App* eval);
+
 // Exit code a subcommand callback reports through CLI::RuntimeError.
 inline constexpr int kExitFailure = 1;
 

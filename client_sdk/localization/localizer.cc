@@ -1,0 +1,221 @@
+#include "client_sdk/localization/localizer.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "client_sdk/mapping/pose_graph.h"
+
+namespace lessmap {
+
+const char* LocalizationStatusName(LocalizationStatus s) {
+  switch (s) {
+    case LocalizationStatus::kInitializing: return "INITIALIZING";
+    case LocalizationStatus::kLocalized: return "LOCALIZED";
+    case LocalizationStatus::kOdometryOnly: return "ODOMETRY_ONLY";
+    case LocalizationStatus::kLost: return "LOST";
+  }
+  return "?";
+}
+
+Localizer::Localizer(MapSource* map, LocalizerOptions options)
+    : map_(map), options_(options), odometry_(options.odometry) {}
+
+void Localizer::SetInitialHint(const SE2& hint) {
+  hint_ = hint;
+  initialized_ = false;
+  window_.clear();
+}
+
+absl::Status Localizer::RefreshMap(const Eigen::Vector2d& center) {
+  // Query again only after moving a quarter of the radius; the tile set rarely changes.
+  if (have_map_ && (center - map_center_).norm() < 0.25 * options_.map_radius_m) return absl::OkStatus();
+  auto view = map_->Query(center, options_.map_radius_m);
+  if (!view.ok()) return view.status();
+  map_center_ = center;
+  if (have_map_ && view->signature == map_signature_) return absl::OkStatus();
+  std::vector<LineFeature> lines;
+  lines.reserve(view->lines.size());
+  for (const MapLine& l : view->lines) lines.push_back(ToLineFeature(l));
+  target_ = RegistrationTarget::FromLines(lines);
+  overlap_index_ = std::make_unique<OverlapIndex>(std::move(lines));
+  map_signature_ = view->signature;
+  have_map_ = true;
+  return absl::OkStatus();
+}
+
+RegistrationResult Localizer::RegisterToMap(const FrameFeatures& frame, const SE2& initial,
+                                            const RegistrationPrior* prior, double* overlap) const {
+  RegistrationResult r = Register(frame.points, target_, initial, options_.registration, prior);
+  *overlap = r.converged ? overlap_index_->Ratio(TransformLines(frame.lines, r.target_from_source)) : 0.0;
+  return r;
+}
+
+std::optional<SE2> Localizer::SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const {
+  if (frame.points.empty() || target_.empty()) return std::nullopt;
+  // Score a subsample of points: fraction associating within 8 cm with an agreeing normal.
+  std::vector<const ContourPoint*> sample;
+  const size_t stride = std::max<size_t>(1, frame.points.size() / options_.init_score_points);
+  for (size_t i = 0; i < frame.points.size(); i += stride) sample.push_back(&frame.points[i]);
+  const double min_cos = std::cos(options_.registration.max_normal_angle_rad);
+  struct Candidate {
+    double score;
+    SE2 pose;
+  };
+  std::vector<Candidate> best;
+  const int nr = static_cast<int>(std::round(options_.init_radius_m / options_.init_step_m));
+  const int ny = static_cast<int>(std::round(options_.init_yaw_range_rad / options_.init_yaw_step_rad));
+  for (int iy = -ny; iy <= ny; ++iy) {
+    const double yaw = hint.yaw() + iy * options_.init_yaw_step_rad;
+    const SE2 rot(0.0, 0.0, yaw);
+    std::vector<Eigen::Vector2d> rp(sample.size()), rn(sample.size());
+    for (size_t k = 0; k < sample.size(); ++k) {
+      rp[k] = rot * sample[k]->position;
+      rn[k] = rot.Rotate(sample[k]->normal);
+    }
+    for (int ix = -nr; ix <= nr; ++ix)
+      for (int jy = -nr; jy <= nr; ++jy) {
+        const Eigen::Vector2d t = hint.translation() + options_.init_step_m * Eigen::Vector2d(ix, jy);
+        if ((t - hint.translation()).norm() > options_.init_radius_m + 1e-9) continue;
+        int hits = 0;
+        for (size_t k = 0; k < sample.size(); ++k)
+          hits += target_.Associate(rp[k] + t, rn[k], 0.5 * options_.init_step_m + 0.05, min_cos) >= 0;
+        best.push_back({static_cast<double>(hits) / sample.size(), SE2(t, yaw)});
+      }
+  }
+  std::sort(best.begin(), best.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+  if (static_cast<int>(best.size()) > options_.init_refine) best.resize(options_.init_refine);
+  std::optional<SE2> found;
+  double found_overlap = options_.init_min_overlap;
+  RegistrationOptions wide = options_.registration;
+  wide.initial_gate_m = std::max(wide.initial_gate_m, options_.init_step_m);
+  for (const Candidate& c : best) {
+    RegistrationResult r = Register(frame.points, target_, c.pose, wide, nullptr);
+    if (!r.converged) continue;
+    const double ov = overlap_index_->Ratio(TransformLines(frame.lines, r.target_from_source));
+    if (ov > found_overlap) {
+      found_overlap = ov;
+      found = r.target_from_source;
+    }
+  }
+  return found;
+}
+
+void Localizer::SolveWindow() {
+  PoseGraph graph;
+  for (const State& s : window_) graph.AddNode(s.world_pose);
+  for (size_t i = 0; i < window_.size(); ++i) {
+    const State& s = window_[i];
+    if (s.fixed) graph.SetConstant(static_cast<int>(i));
+    if (s.has_fix) graph.AddPrior(static_cast<int>(i), s.fix, s.fix_covariance);
+    if (i == 0) continue;
+    const State& p = window_[i - 1];
+    const SE2 rel = p.odom_pose.inverse() * s.odom_pose;
+    const double d = std::max(0.02, rel.translation().norm());
+    const double st = options_.odometry_sigma_per_m * d, sy = options_.odometry_yaw_sigma_per_m * d + 1e-4;
+    graph.AddOdometry(static_cast<int>(i) - 1, static_cast<int>(i), rel,
+                      Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
+    const PreintegratedMotion pre = odometry_.Preintegrated(p.timestamp_ns, s.timestamp_ns);
+    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), pre.delta.yaw(),
+                 std::sqrt(std::max(pre.covariance(2, 2), 1e-8)));
+  }
+  graph.Optimize();
+  for (size_t i = 0; i < window_.size(); ++i) window_[i].world_pose = graph.node(static_cast<int>(i));
+}
+
+absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& frame) {
+  LocalizationResult out;
+  out.timestamp_ns = frame.timestamp_ns;
+  const OdometryResult odom = odometry_.ProcessFrame(frame);
+
+  if (!initialized_) {
+    if (!hint_) {
+      out.status = LocalizationStatus::kInitializing;
+      return out;
+    }
+    absl::Status st = RefreshMap(hint_->translation());
+    if (!st.ok()) return st;
+    const std::optional<SE2> pose = SearchInitialPose(frame, *hint_);
+    if (!pose) {
+      out.status = LocalizationStatus::kInitializing;
+      out.world_from_body = *hint_;
+      return out;
+    }
+    initialized_ = true;
+    State s{frame.timestamp_ns, odom.odom_from_body, *pose, true, *pose,
+            Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.003 * 0.003).asDiagonal()};
+    window_.push_back(s);
+    last_odom_ = odom.odom_from_body;
+    last_world_ = *pose;
+    since_fix_m_ = 0.0;
+    out.world_from_body = *pose;
+    out.status = LocalizationStatus::kLocalized;
+    out.valid = true;
+    return out;
+  }
+
+  // Predict from the last estimate with the odometry increment.
+  const SE2 rel = last_odom_.inverse() * odom.odom_from_body;
+  const SE2 predicted = last_world_ * rel;
+  absl::Status st = RefreshMap(predicted.translation());
+  if (!st.ok()) return st;
+  since_fix_m_ += rel.translation().norm();
+
+  RegistrationPrior prior;
+  prior.target_from_source = predicted;
+  {
+    const double d = std::max(0.05, since_fix_m_);
+    const double s = options_.odometry_sigma_per_m * d + 0.02, sy = options_.odometry_yaw_sigma_per_m * d + 0.003;
+    prior.information = Eigen::Vector3d(1 / (s * s), 1 / (s * s), 1 / (sy * sy)).asDiagonal();
+  }
+  double overlap = 0.0;
+  const RegistrationResult r = target_.empty() ? RegistrationResult{} : RegisterToMap(frame, predicted, &prior, &overlap);
+  out.overlap = overlap;
+  out.map_lines = static_cast<int>(target_.lines().size());
+  const SE2 corr = predicted.inverse() * r.target_from_source;
+  const bool valid = r.converged && overlap >= options_.min_overlap &&
+                     corr.translation().norm() <= options_.max_correction_m &&
+                     std::abs(corr.yaw()) <= options_.max_correction_rad;
+
+  State s;
+  s.timestamp_ns = frame.timestamp_ns;
+  s.odom_pose = odom.odom_from_body;
+  s.world_pose = valid ? r.target_from_source : predicted;
+  if (valid) {
+    s.has_fix = true;
+    s.fix = r.target_from_source;
+    Eigen::Matrix3d cov = r.information.determinant() > 0 ? Eigen::Matrix3d(r.information.inverse()) : r.covariance;
+    const Eigen::Vector3d m = options_.min_localization_sigma;
+    cov += Eigen::Vector3d(m.x() * m.x(), m.y() * m.y(), m.z() * m.z()).asDiagonal();
+    s.fix_covariance = cov;
+    since_fix_m_ = 0.0;
+  }
+  // The window holds the last `window_size` fixes plus the current state; invalid frames in
+  // between are not kept (their motion is in the odometry factor of the next state).
+  if (!window_.empty() && !window_.back().has_fix) window_.pop_back();
+  window_.push_back(s);
+  int fixes = 0;
+  for (const State& w : window_) fixes += w.has_fix;
+  while (fixes > options_.window_size) {
+    fixes -= window_.front().has_fix;
+    window_.pop_front();
+  }
+  window_.front().fixed = window_.size() > 1 && fixes >= options_.window_size;
+  if (window_.size() > 1) SolveWindow();
+
+  last_odom_ = odom.odom_from_body;
+  last_world_ = window_.back().world_pose;
+  out.world_from_body = last_world_;
+  out.valid = valid;
+  if (valid) {
+    out.covariance = s.fix_covariance;
+    out.status = LocalizationStatus::kLocalized;
+  } else {
+    const double sd = options_.odometry_sigma_per_m * since_fix_m_ + 0.02;
+    out.covariance = Eigen::Vector3d(sd * sd, sd * sd, 1e-4).asDiagonal();
+    out.status = since_fix_m_ > options_.lost_after_m ? LocalizationStatus::kLost
+                                                       : LocalizationStatus::kOdometryOnly;
+  }
+  return out;
+}
+
+}  // namespace lessmap

@@ -1,0 +1,113 @@
+// Frame-to-map localization (DESIGN.md section 11, paper III-G). Two modules run on every
+// frame: odometry (section 7) and registration of the frame's contour points to the map lines
+// near the predicted pose. A registration is valid when it converged and its overlap ratio
+// (eq. (7)-(8)) passes a threshold, so the edge of the map or a repainted area does not pull
+// the pose. A sliding-window pose graph keeps the last valid localization results as absolute
+// factors, linked by odometry and gyro-yaw factors; states older than the window are fixed.
+// Start: from a coarse hint (entrance, GNSS) a search over position and yaw finds the pose.
+//
+// Frames: world W of the map; body B. Thread safety: not thread safe; one owner.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "client_sdk/localization/map_source.h"
+#include "client_sdk/odometry/odometry.h"
+#include "common/geometry/features.h"
+#include "common/registration/overlap.h"
+#include "common/registration/point_to_line.h"
+
+namespace lessmap {
+
+enum class LocalizationStatus { kInitializing, kLocalized, kOdometryOnly, kLost };
+const char* LocalizationStatusName(LocalizationStatus s);
+
+struct LocalizerOptions {
+  OdometryOptions odometry;
+  RegistrationOptions registration;  // frame to map
+  // Map around the predicted pose.
+  double map_radius_m = 16.0;
+  // Validity of one registration.
+  double min_overlap = 0.45;
+  double max_correction_m = 0.8;     // vs the odometry prediction
+  double max_correction_rad = 0.08;
+  // Sliding window.
+  int window_size = 10;
+  double odometry_sigma_per_m = 0.01;
+  double odometry_yaw_sigma_per_m = 0.002;
+  Eigen::Vector3d min_localization_sigma = {0.01, 0.01, 0.002};
+  // Without a valid result for this far the status becomes LOST.
+  double lost_after_m = 25.0;
+  // Initialization search around the hint.
+  double init_radius_m = 4.0;
+  double init_step_m = 0.4;
+  double init_yaw_range_rad = 0.25;
+  double init_yaw_step_rad = 0.025;
+  int init_score_points = 250;
+  int init_refine = 8;
+  double init_min_overlap = 0.6;
+};
+
+struct LocalizationResult {
+  int64_t timestamp_ns = 0;
+  SE2 world_from_body;
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();
+  LocalizationStatus status = LocalizationStatus::kInitializing;
+  bool valid = false;     // this frame's map registration was used
+  double overlap = 0.0;   // eq. (7) of this frame against the map
+  int map_lines = 0;
+};
+
+class Localizer {
+ public:
+  // `map` is not owned and must outlive the localizer.
+  Localizer(MapSource* map, LocalizerOptions options = {});
+
+  // A coarse initial pose (a few metres and degrees off is fine).
+  void SetInitialHint(const SE2& world_from_body);
+  void AddImu(const ImuSample& s) { odometry_.AddImu(s); }
+  void AddWheel(const WheelSample& s) { odometry_.AddWheel(s); }
+  absl::StatusOr<LocalizationResult> ProcessFrame(const FrameFeatures& frame);
+
+  const Odometry& odometry() const { return odometry_; }
+
+ private:
+  struct State {
+    int64_t timestamp_ns;
+    SE2 odom_pose;
+    SE2 world_pose;
+    bool has_fix = false;
+    SE2 fix;
+    Eigen::Matrix3d fix_covariance;
+    bool fixed = false;  // left the window: held constant
+  };
+
+  absl::Status RefreshMap(const Eigen::Vector2d& center);
+  // Registers against the map from `initial`; fills overlap and validity.
+  RegistrationResult RegisterToMap(const FrameFeatures& frame, const SE2& initial,
+                                   const RegistrationPrior* prior, double* overlap) const;
+  std::optional<SE2> SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const;
+  void SolveWindow();
+
+  MapSource* map_;
+  LocalizerOptions options_;
+  Odometry odometry_;
+  std::optional<SE2> hint_;
+  bool initialized_ = false;
+  std::deque<State> window_;
+  SE2 last_odom_;
+  SE2 last_world_;
+  double since_fix_m_ = 0.0;
+  // Map cache: rebuilt when the tile set around the vehicle changes.
+  uint64_t map_signature_ = 0;
+  bool have_map_ = false;
+  Eigen::Vector2d map_center_ = Eigen::Vector2d::Zero();
+  RegistrationTarget target_;
+  std::unique_ptr<OverlapIndex> overlap_index_;
+};
+
+}  // namespace lessmap

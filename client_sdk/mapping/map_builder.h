@@ -1,0 +1,131 @@
+// The first visit to a lot builds its map from the vehicle's own sensors (DESIGN.md sections
+// 7-10, paper III-D to III-F). Per frame:
+//   odometry      -> frame pose in the odometry frame (registration + wheels + gyro);
+//   local mapping -> the frame's lines join the current keyframe's batches (eq. (6));
+//   keyframing    -> a new keyframe when motion exceeds a threshold; it becomes a pose-graph
+//                    node with odometry and gyro-yaw factors;
+//   loop closure  -> earlier keyframes near the new one and far along the route are
+//                    registered to it; accepted by the overlap ratio (eq. (7)-(8)); the graph
+//                    is re-solved with robust loop factors.
+// Finish() assembles the global map: keyframe batches moved by the optimized poses and merged
+// with the same batch logic.
+//
+// Frames: world W = the body frame at the first frame. Thread safety: not thread safe.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "client_sdk/mapping/pose_graph.h"
+#include "client_sdk/odometry/odometry.h"
+#include "common/fusion/line_batch.h"
+#include "common/geometry/features.h"
+#include "common/io/tum.h"
+#include "common/map/keyframe.h"
+#include "common/map/map_line.h"
+
+namespace lessmap {
+
+struct MapBuilderOptions {
+  OdometryOptions odometry;
+  // Keyframes.
+  double keyframe_distance_m = 2.0;
+  double keyframe_angle_rad = 0.35;
+  AssociationOptions association;
+  // Loop closure.
+  double loop_search_radius_m = 6.0;
+  double loop_min_route_separation_m = 25.0;
+  int loop_max_candidates = 3;
+  double loop_min_overlap = 0.55;
+  double loop_max_correction_m = 2.0;
+  double loop_max_correction_rad = 0.2;
+  RegistrationOptions loop_registration;  // defaults widened in the constructor
+  // Pose graph.
+  PoseGraphOptions graph;
+  // Drift model of the odometry edges: sigma per metre travelled (translation, yaw).
+  double odometry_sigma_per_m = 0.01;
+  double odometry_yaw_sigma_per_m = 0.002;
+  // Global map: lines kept when their log-odds and observations pass these.
+  double min_map_log_odds = 3.0;
+  int min_map_observations = 3;
+  double min_map_line_length_m = 0.15;
+
+  MapBuilderOptions();
+};
+
+struct LoopClosureRecord {
+  int from_keyframe = 0, to_keyframe = 0;
+  double overlap = 0.0;
+  bool accepted = false;   // passed registration and overlap tests
+  bool rejected_by_graph = false;
+};
+
+struct MapBuilderStats {
+  int frames = 0;
+  int frames_registered = 0;
+  int keyframes = 0;
+  int loop_candidates = 0;
+  int loops_accepted = 0;
+  int loops_rejected_by_graph = 0;
+};
+
+class MapBuilder {
+ public:
+  explicit MapBuilder(MapBuilderOptions options = {});
+
+  void AddImu(const ImuSample& s) { odometry_.AddImu(s); }
+  void AddWheel(const WheelSample& s) { odometry_.AddWheel(s); }
+  // One frame's features (body frame), after the IMU and wheel samples up to its time.
+  void AddFrame(const FrameFeatures& frame);
+  // Closes the last keyframe and solves the graph a last time.
+  void Finish();
+
+  // Per-frame world_from_body after optimization (`optimized` = false: odometry only).
+  std::vector<StampedPose> Trajectory(bool optimized = true) const;
+  // The global map: merged keyframe batches in W.
+  std::vector<MapLine> GlobalMap() const;
+  // Keyframes as uploads for the server (lines in the keyframe frame, world poses).
+  std::vector<MapKeyframe> Keyframes() const;
+
+  const MapBuilderStats& stats() const { return stats_; }
+  const std::vector<LoopClosureRecord>& loop_closures() const { return loops_; }
+
+ private:
+  struct Keyframe {
+    int64_t timestamp_ns = 0;
+    SE2 odom_pose;           // odometry frame
+    SE2 world_pose;          // optimized
+    double route_m = 0.0;    // distance driven when it was created
+    std::unique_ptr<KeyframeBatcher> batcher;
+    std::vector<LineFeature> fused;       // closed keyframes: fused lines, keyframe frame
+    std::vector<double> fused_log_odds;
+    std::vector<int32_t> fused_observations;
+    std::vector<ContourPoint> points;     // closed keyframes: points along the fused lines
+    bool closed = false;
+  };
+  struct FrameRecord {
+    int64_t timestamp_ns;
+    int keyframe;
+    SE2 keyframe_from_body;
+    SE2 odom_from_body;
+  };
+
+  void StartKeyframe(const OdometryResult& odom);
+  void CloseKeyframe(int index);
+  void DetectLoops(int index);
+  void UpdateWorldPoses();
+
+  MapBuilderOptions options_;
+  Odometry odometry_;
+  PoseGraph graph_;
+  std::vector<Keyframe> keyframes_;
+  std::vector<FrameRecord> frames_;
+  std::vector<LoopClosureRecord> loops_;
+  MapBuilderStats stats_;
+  double route_m_ = 0.0;
+  SE2 last_odom_;
+  bool have_last_ = false;
+};
+
+}  // namespace lessmap

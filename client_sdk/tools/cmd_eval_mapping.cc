@@ -1,0 +1,142 @@
+// `lessmap eval traj` (ATE and RPE, aligned and not) and `lessmap eval map` (line precision,
+// recall and RMS against the world's marking edges). Evaluation only: reads ground truth.
+#include <cstdio>
+#include <iostream>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "client_sdk/tools/commands.h"
+#include "common/eval/ground_truth.h"
+#include "common/eval/map_eval.h"
+#include "common/eval/trajectory_metrics.h"
+#include "common/map/map_file.h"
+
+namespace lessmap::tools {
+namespace {
+
+struct TrajArgs {
+  std::string est, gt;
+  double rpe_delta_m = 10.0;
+  bool json = false;
+};
+
+absl::Status RunEvalTraj(const TrajArgs& a) {
+  auto est = ReadTum(a.est);
+  if (!est.ok()) return est.status();
+  auto gt = ReadTum(a.gt);
+  if (!gt.ok()) return gt.status();
+  TrajectoryEvalOptions o;
+  o.rpe_delta_m = a.rpe_delta_m;
+  auto aligned = EvaluateTrajectory(*est, *gt, o);
+  if (!aligned.ok()) return aligned.status();
+  o.align = false;
+  auto raw = EvaluateTrajectory(*est, *gt, o);
+  if (!raw.ok()) return raw.status();
+  if (a.json) {
+    auto j = [](const TrajectoryErrors& e) {
+      return nlohmann::json{{"matched", e.matched},       {"length_m", e.length_m},
+                            {"ate_rmse_m", e.ate_rmse_m}, {"ate_max_m", e.ate_max_m},
+                            {"yaw_rmse_rad", e.yaw_rmse_rad}, {"rpe_trans_rmse_m", e.rpe_trans_rmse_m},
+                            {"rpe_yaw_rmse_rad", e.rpe_yaw_rmse_rad}};
+    };
+    std::cout << nlohmann::json{{"aligned", j(*aligned)}, {"unaligned", j(*raw)}}.dump(2) << "\n";
+    return absl::OkStatus();
+  }
+  std::printf("%-10s %8s %10s %10s %9s %10s %11s %12s\n", "", "matched", "length_m", "ATE_rmse_m",
+              "ATE_max_m", "ATE_%len", "yaw_rmse_deg", "RPE_rmse_m");
+  for (const auto& [name, e] : {std::pair<const char*, TrajectoryErrors>{"aligned", *aligned}, {"unaligned", *raw}})
+    std::printf("%-10s %8zu %10.1f %10.4f %9.4f %9.3f%% %11.3f %12.4f\n", name, e.matched, e.length_m,
+                e.ate_rmse_m, e.ate_max_m, 100.0 * e.ate_rmse_m / std::max(e.length_m, 1e-9),
+                e.yaw_rmse_rad * 180.0 / M_PI, e.rpe_trans_rmse_m);
+  return absl::OkStatus();
+}
+
+struct MapEvalArgs {
+  std::string map, world, traj, gt;
+  double tolerance_m = 0.05;
+  bool json = false;
+};
+
+absl::Status RunEvalMap(const MapEvalArgs& a) {
+  auto map = ReadMapFile(a.map);
+  if (!map.ok()) return map.status();
+  auto truth = LoadGroundTruth(a.world);
+  if (!truth.ok()) return truth.status();
+  std::vector<MapLine> lines;
+  for (const Tile& t : map->tiles)
+    for (const MapLine& l : t.lines)
+      if (!l.tentative) lines.push_back(l);
+  // The map frame is the first keyframe's; align it to the world with the trajectories.
+  SE2 world_from_map;
+  std::vector<StampedPose> route;
+  if (!a.gt.empty()) {
+    auto gt = ReadTum(a.gt);
+    if (!gt.ok()) return gt.status();
+    route = *gt;
+    if (!a.traj.empty()) {
+      auto est = ReadTum(a.traj);
+      if (!est.ok()) return est.status();
+      auto e = EvaluateTrajectory(*est, *gt);
+      if (!e.ok()) return e.status();
+      world_from_map = e->alignment;
+    }
+  }
+  MapEvalOptions o;
+  o.tolerance_m = a.tolerance_m;
+  const MapEvalResult r = EvaluateMap(lines, *truth, world_from_map, route, o);
+  if (a.json) {
+    std::cout << nlohmann::json{{"lines", r.map_lines},
+                                {"map_length_m", r.map_length_m},
+                                {"reachable_edge_length_m", r.reachable_edge_length_m},
+                                {"precision", r.precision},
+                                {"recall", r.recall},
+                                {"rms_m", r.rms_m}}
+                     .dump(2)
+              << "\n";
+    return absl::OkStatus();
+  }
+  std::printf("lines %zu  map length %.1f m  reachable edges %.1f m\n", r.map_lines, r.map_length_m,
+              r.reachable_edge_length_m);
+  std::printf("precision %.2f%%  recall %.2f%%  rms %.4f m  (tolerance %.3f m)\n", 100 * r.precision,
+              100 * r.recall, r.rms_m, a.tolerance_m);
+  return absl::OkStatus();
+}
+
+template <typename Fn, typename Args>
+void SetCallback(CLI::App* cmd, const char* name, std::shared_ptr<Args> args, Fn fn) {
+  cmd->callback([args, fn, name] {
+    const absl::Status st = fn(*args);
+    if (!st.ok()) {
+      std::cerr << "lessmap eval " << name << ": " << st.message() << "\n";
+      throw CLI::RuntimeError(kExitFailure);
+    }
+  });
+}
+
+}  // namespace
+
+void RegisterEvalMappingCommands(CLI::App* eval) {
+  {
+    auto* cmd = eval->add_subcommand("traj", "ATE and RPE of a trajectory against ground truth (TUM files)");
+    auto args = std::make_shared<TrajArgs>();
+    cmd->add_option("--est", args->est, "Estimated trajectory (TUM)")->required();
+    cmd->add_option("--gt", args->gt, "Ground-truth trajectory (TUM)")->required();
+    cmd->add_option("--rpe-delta", args->rpe_delta_m, "RPE segment length in metres")->check(CLI::PositiveNumber);
+    cmd->add_flag("--json", args->json, "JSON output");
+    SetCallback(cmd, "traj", args, RunEvalTraj);
+  }
+  {
+    auto* cmd = eval->add_subcommand("map", "Map line precision, recall and RMS against the world's marking edges");
+    auto args = std::make_shared<MapEvalArgs>();
+    cmd->add_option("--map", args->map, "Map file (.lmap)")->required();
+    cmd->add_option("--world", args->world, "Ground-truth world (world.geojson)")->required();
+    cmd->add_option("--traj", args->traj, "Estimated trajectory in the map frame (aligns map to world)");
+    cmd->add_option("--gt", args->gt, "Ground-truth trajectory (reachable edges; alignment)");
+    cmd->add_option("--tolerance", args->tolerance_m, "Distance tolerance in metres")->check(CLI::PositiveNumber);
+    cmd->add_flag("--json", args->json, "JSON output");
+    SetCallback(cmd, "map", args, RunEvalMap);
+  }
+}
+
+}  // namespace lessmap::tools
