@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  MapCore core(std::move(*store), config);
+  auto core_owner = std::make_unique<MapCore>(std::move(*store), config);
+  MapCore& core = *core_owner;
   absl::Status st = core.Start();
   if (!st.ok()) return Fail(std::string(st.message()));
   auto server = StartGrpcServer(&core, config);
@@ -105,8 +106,13 @@ int main(int argc, char** argv) {
   int sig = 0;
   sigwait(&signals, &sig);
   std::fprintf(stderr, "lessmap-server: signal %d, shutting down\n", sig);
-  (*server)->Shutdown();
+  // Finish queued uploads first (new ones get UNAVAILABLE), then stop gRPC.
   core.Stop();
+  (*server)->Shutdown();
   (*server)->Wait();
-  return 0;
+  server->reset();
+  core_owner.reset();  // closes the database
+  // Skip gRPC's static teardown (it can block for a second); everything is committed.
+  std::fflush(nullptr);
+  std::_Exit(0);
 }

@@ -118,7 +118,7 @@ class GrpcServer final : public RunningServer {
   void Shutdown() override {
     if (server_ && !shut_) {
       shut_ = true;
-      server_->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(5));
+      server_->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(500));
     }
   }
   void Wait() override {

@@ -1,0 +1,23 @@
+# tests/integration: cross-module and multi-process tests. Each *_test.cc is one GoogleTest
+# binary. Tests named server_* link the server library and proto stubs (they start the real
+# lessmap-server binary on loopback); others link lessmap::common (+ sim when present).
+file(GLOB INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+foreach(src ${INTEGRATION_TESTS})
+  get_filename_component(name ${src} NAME_WE)
+  set(deps lessmap::common)
+  if(name MATCHES "^server_")
+    if(NOT TARGET lessmap_server)
+      continue()
+    endif()
+    set(deps lessmap::server lessmap::proto SQLite::SQLite3)
+  elseif(TARGET lessmap_sim)
+    list(APPEND deps lessmap::sim)
+  endif()
+  lessmap_test(integration_${name} SOURCES ${src} DEPS ${deps} LABELS integration TIMEOUT 120)
+  if(name MATCHES "^server_" AND TARGET lessmap-server)
+    add_dependencies(integration_${name} lessmap-server)
+    if(TARGET lessmap-admin)
+      add_dependencies(integration_${name} lessmap-admin)
+    endif()
+  endif()
+endforeach()
