@@ -13,6 +13,15 @@ BevGrid::BevGrid(const BevGridOptions& o)
       cols_(static_cast<int>(std::lround((o.y_max_m - o.y_min_m) / o.cell_m))),
       rows_(static_cast<int>(std::lround((o.x_max_m - o.x_min_m) / o.cell_m))) {}
 
+BevGrid BevGrid::Cropped(const cv::Rect& roi) const {
+  BevGrid g = *this;
+  g.x_max_ = x_max_ - roi.y * cell_m_;
+  g.y_max_ = y_max_ - roi.x * cell_m_;
+  g.cols_ = roi.width;
+  g.rows_ = roi.height;
+  return g;
+}
+
 absl::StatusOr<BevStitcher> BevStitcher::Create(const Rig& rig, const BevGridOptions& grid,
                                                 const IpmOptions& ipm_options,
                                                 const StitchOptions& options) {
@@ -83,6 +92,19 @@ absl::StatusOr<BevStitcher> BevStitcher::Create(const Rig& rig, const BevGridOpt
       }
     }
   }
+  // Crop everything to the known cells' bounding box (plus a margin for the contour stage).
+  cv::Mat known = s.owner_ >= 0;
+  std::vector<cv::Point> pts;
+  cv::findNonZero(known, pts);
+  if (pts.empty()) return absl::InvalidArgumentError("bird's-eye grid: no camera sees any cell reliably");
+  cv::Rect roi = cv::boundingRect(pts);
+  roi = cv::Rect(roi.x - 2, roi.y - 2, roi.width + 4, roi.height + 4) & cv::Rect(0, 0, cols, rows);
+  s.grid_ = s.grid_.Cropped(roi);
+  s.owner_ = s.owner_(roi).clone();
+  s.confidence_ = s.confidence_(roi).clone();
+  for (Camera& c : s.cameras_) c.confidence = c.confidence(roi).clone();
+  map_x = map_x(roi).clone();
+  map_y = map_y(roi).clone();
   s.known_ = s.owner_ >= 0;
   cv::convertMaps(map_x, map_y, s.map_fixed_, s.map_interp_, CV_16SC2, false);
   cv::Mat unused;

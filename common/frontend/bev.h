@@ -6,7 +6,9 @@
 //   x = x_max - (row + 0.5) * cell,  y = y_max - (col + 0.5) * cell.
 // Every cell is assigned once, at start, to the camera that sees it with the highest eq. (4)
 // confidence; cells whose best confidence is below `min_confidence` (or that lie inside the
-// vehicle footprint) have no owner and are "unknown".
+// vehicle footprint) have no owner and are "unknown". The stitcher's grid is the configured
+// extent cropped to the bounding box of the known cells, so no frame pays for cells that no
+// camera can see.
 //
 // Implementation: the camera images are stacked into one tall image and a single cv::remap
 // with fixed-point tables fills the whole grid, so a frame costs one pass over the grid.
@@ -53,6 +55,8 @@ class BevGrid {
   // Rotates a body-frame direction into image (col, row) axes and back.
   static Eigen::Vector2d BodyDirToCell(const Eigen::Vector2d& d) { return {-d.y(), -d.x()}; }
   static Eigen::Vector2d CellDirToBody(const Eigen::Vector2d& d) { return {-d.y(), -d.x()}; }
+  // The sub-grid of the cells in `roi` (same cell size and alignment).
+  BevGrid Cropped(const cv::Rect& roi) const;
 
  private:
   double cell_m_ = 0.025;

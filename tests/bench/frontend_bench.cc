@@ -1,0 +1,40 @@
+// Front-end speed (DESIGN.md section 19: <= 8 ms median per four-camera 640x480 frame on one
+// core): FrontEnd::Process with the classical segmenter, RGB to lines, single thread.
+// The frame is rendered from a synthetic parking aisle through the fisheye rig.
+#include <benchmark/benchmark.h>
+#include <opencv2/core.hpp>
+
+#include "common/frontend/front_end.h"
+#include "common/frontend/test_scene.h"
+
+namespace lessmap {
+namespace {
+
+void BM_FrontEndProcess(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const Rig rig = testing::MakeTestRig();
+  const auto texture = testing::ParkingTexture(testing::ParkingStripes());
+  std::vector<cv::Mat> images;
+  for (size_t i = 0; i < rig.cameras.size(); ++i)
+    images.push_back(testing::RenderCamera(rig.cameras[i], texture, 2.0, i + 1));
+  auto fe = FrontEnd::Create(rig, {}, CreateClassicalSegmenter({}));
+  if (!fe.ok()) {
+    state.SkipWithError(std::string(fe.status().message()).c_str());
+    return;
+  }
+  size_t points = 0, lines = 0;
+  for (auto _ : state) {
+    auto f = fe->Process(images, 0);
+    benchmark::DoNotOptimize(f);
+    points = f->points.size();
+    lines = f->lines.size();
+  }
+  state.counters["points"] = static_cast<double>(points);
+  state.counters["lines"] = static_cast<double>(lines);
+}
+BENCHMARK(BM_FrontEndProcess)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+
+}  // namespace
+}  // namespace lessmap
+
+BENCHMARK_MAIN();
