@@ -100,7 +100,7 @@ absl::Status DatasetWriter::WriteFrame(int64_t t, const std::vector<cv::Mat>& im
         !cv::imwrite((base / absl::StrCat(t, "_label.png")).string(), labels[c], png))
       return absl::DataLossError(absl::StrCat("failed writing label in ", base.string()));
   }
-  ++frames_;
+  ++*frames_;
   return absl::OkStatus();
 }
 
@@ -140,7 +140,7 @@ absl::Status DatasetWriter::Finish(DatasetMeta meta) {
   absl::Status st = WriteTum(gt_, (fs::path(dir_) / "groundtruth.tum").string());
   if (!st.ok()) return st;
 
-  meta.num_frames = frames_;
+  meta.num_frames = frames_->load();
   YAML::Node n;
   n["format"] = "lessmap-dataset-1";
   n["seed"] = meta.seed;

@@ -12,7 +12,9 @@
 // reader refuses a directory without it, so an interrupted write never looks complete.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
+#include <memory>
 #include <map>
 #include <string>
 #include <vector>
@@ -43,6 +45,8 @@ class DatasetWriter {
   static absl::StatusOr<DatasetWriter> Create(const std::string& dir, const Rig& rig);
 
   // Writes one synchronized frame: one BGR image per camera, optional label masks (CV_8U).
+  // May be called from several threads at once (distinct timestamps), so PNG encoding can
+  // use every core; the other methods are not thread-safe.
   absl::Status WriteFrame(int64_t timestamp_ns, const std::vector<cv::Mat>& images,
                           const std::vector<cv::Mat>& labels);
   void AddImu(const ImuSample& s) { imu_.push_back(s); }
@@ -58,7 +62,8 @@ class DatasetWriter {
  private:
   std::string dir_;
   size_t num_cameras_ = 0;
-  int64_t frames_ = 0;
+  // Shared so the writer stays copyable; atomic for concurrent WriteFrame calls.
+  std::shared_ptr<std::atomic<int64_t>> frames_ = std::make_shared<std::atomic<int64_t>>(0);
   std::vector<ImuSample> imu_;
   std::vector<WheelSample> wheel_;
   std::vector<StampedPose> gt_;

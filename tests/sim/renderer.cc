@@ -24,8 +24,8 @@ constexpr float kNoiseScale = 24.f;                 // int8 units per standard d
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 // The vehicle's body as a box in B (cameras sit just outside it).
-constexpr float kEgoMin[3] = {-0.95f, -0.93f, 0.30f};
-constexpr float kEgoMax[3] = {3.65f, 0.93f, 1.45f};
+constexpr float kEgoMin[3] = {-0.95f, -0.90f, 0.32f};
+constexpr float kEgoMax[3] = {3.65f, 0.90f, 1.45f};
 const cv::Vec3b kEgoColour(150, 148, 145);
 
 uint64_t SplitMix(uint64_t x) {
