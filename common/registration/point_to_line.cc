@@ -9,6 +9,7 @@
 #include <Eigen/Eigenvalues>
 #include <nanoflann.hpp>
 
+#include "common/registration/point_grid.h"
 #include "common/registration/segment_index.h"
 
 namespace lessmap {
@@ -77,7 +78,8 @@ struct RegistrationTarget::Impl {
   // Frame targets: contour points, each point's contour group, CSR lines per group.
   bool frame_mode = false;
   PointCloud2d cloud;
-  std::unique_ptr<KdTree2d> tree;
+  std::unique_ptr<KdTree2d> tree;  // when options ask for the kd-tree
+  PointGrid grid;                  // otherwise
   std::vector<int32_t> point_group;  // compact contour index, -1 when unknown
   std::vector<int32_t> point_line;   // the point's own line id (fallback), -1 if none
   std::vector<int32_t> group_begin;  // size groups + 1
@@ -148,7 +150,9 @@ RegistrationTarget RegistrationTarget::FromFrame(const FrameFeatures& frame,
     impl->point_group.push_back(g);
     impl->point_line.push_back(l);
   }
-  if (!impl->cloud.pts.empty()) {
+  if (options.nearest_index == RegistrationTargetOptions::NearestIndex::kGrid) {
+    impl->grid.Build(impl->cloud.pts, options.point_grid_cell_m);
+  } else if (!impl->cloud.pts.empty()) {
     impl->tree = std::make_unique<KdTree2d>(2, impl->cloud,
                                             nanoflann::KDTreeSingleIndexAdaptorParams(16));
   }
@@ -178,19 +182,24 @@ int RegistrationTarget::Associate(const Eigen::Vector2d& p, const Eigen::Vector2
     const int best = im.PickLine(cands.begin, cands.end, p, n, min_normal_cos, &best_sq);
     return (best >= 0 && best_sq <= max_distance_m * max_distance_m) ? best : -1;
   }
-  if (!im.tree) return -1;
   // Nearest target contour point -> its contour -> that contour's best line (paper III-D).
-  NearestWithin nearest(max_distance_m * max_distance_m);
-  const double query[2] = {p.x(), p.y()};
-  im.tree->findNeighbors(nearest, query, nanoflann::SearchParams(32, 0.f, false));
-  if (!nearest.found()) return -1;
-  const int32_t g = im.point_group[nearest.index()];
+  int nearest = -1;
+  if (im.tree) {
+    NearestWithin result(max_distance_m * max_distance_m);
+    const double query[2] = {p.x(), p.y()};
+    im.tree->findNeighbors(result, query, nanoflann::SearchParams(32, 0.f, false));
+    if (result.found()) nearest = static_cast<int>(result.index());
+  } else {
+    nearest = im.grid.Nearest(p, max_distance_m);
+  }
+  if (nearest < 0) return -1;
+  const int32_t g = im.point_group[nearest];
   if (g >= 0) {
     const int32_t* b = im.group_lines.data() + im.group_begin[g];
     const int32_t* e = im.group_lines.data() + im.group_begin[g + 1];
     return im.PickLine(b, e, p, n, min_normal_cos, &best_sq);
   }
-  const int32_t l = im.point_line[nearest.index()];
+  const int32_t l = im.point_line[nearest];
   return im.PickLine(&l, &l + 1, p, n, min_normal_cos, &best_sq);
 }
 
@@ -283,6 +292,7 @@ RegistrationResult Register(const std::vector<ContourPoint>& source_points,
     if (reassociate) {
       x_assoc = x;
       have_assoc = true;
+      ++result.association_rounds;
     }
     const Accum a = accumulate(x, gate, reassociate);
     if (a.inliers < 3 && !prior) break;
@@ -312,7 +322,9 @@ RegistrationResult Register(const std::vector<ContourPoint>& source_points,
   // information, degeneracy.
   const double moved =
       (x.head<2>() - x_assoc.head<2>()).norm() + reach * std::abs(NormalizeAngle(x.z() - x_assoc.z()));
-  const Accum a = accumulate(x, o.final_gate_m, moved > o.reassociate_motion_m);
+  const bool reassociate_final = moved > o.reassociate_motion_m;
+  result.association_rounds += reassociate_final;
+  const Accum a = accumulate(x, o.final_gate_m, reassociate_final);
   result.target_from_source = SE2::FromVector(x);
   result.iterations = iter;
   result.num_inliers = a.inliers;

@@ -38,7 +38,7 @@ struct RegistrationOptions {
   // Re-associate (nearest-neighbour queries) only after the estimate moved a source point by
   // more than this since the last association; otherwise residuals are re-evaluated on the
   // cached lines. Keeps late iterations cheap.
-  double reassociate_motion_m = 0.01;
+  double reassociate_motion_m = 0.02;
   // Robust kernel (Huber) on the signed point-to-line distance.
   double huber_delta_m = 0.03;
   // Nominal standard deviation of one residual; scales the data term against the prior.
@@ -70,6 +70,7 @@ struct RegistrationResult {
   double inlier_ratio = 0.0;  // inliers / source points
   int num_inliers = 0;
   int iterations = 0;
+  int association_rounds = 0;  // iterations that ran the nearest-neighbour association
   bool converged = false;
   bool degenerate = false;
   Eigen::Vector3d degenerate_direction = Eigen::Vector3d::Zero();  // unit, (x, y, yaw)
@@ -77,6 +78,12 @@ struct RegistrationResult {
 };
 
 struct RegistrationTargetOptions {
+  // Frame targets: the nearest-contour-point search. Both are exact; the grid is several
+  // times faster for dense 2D contours (the kd-tree is kept for comparison and for sparse
+  // point sets).
+  enum class NearestIndex { kGrid, kKdTree };
+  NearestIndex nearest_index = NearestIndex::kGrid;
+  double point_grid_cell_m = 0.1;
   // Lines-only targets: spatial hash cell size and the largest query distance the hash must
   // answer (each line is entered into every cell within this distance of the segment).
   double line_hash_cell_m = 0.5;
@@ -88,7 +95,8 @@ class RegistrationTarget {
  public:
   RegistrationTarget() = default;  // empty: registration against it fails
 
-  // (a) From a frame: a 2D kd-tree over the contour points; association goes nearest point ->
+  // (a) From a frame: a nearest-neighbour index over the contour points (uniform grid or
+  // nanoflann kd-tree, see options); association goes nearest point ->
   // its contour -> the contour's line with the least distance and an agreeing normal.
   static RegistrationTarget FromFrame(const FrameFeatures& frame,
                                       const RegistrationTargetOptions& options = {});
