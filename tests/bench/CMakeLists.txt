@@ -21,3 +21,8 @@ foreach(src ${BENCH_BINS})
   get_filename_component(name ${src} NAME_WE)
   lessmap_executable(${name} SOURCES ${src} DEPS ${BENCH_DEPS} benchmark::benchmark CLI11::CLI11)
 endforeach()
+# The server load benchmark talks gRPC to the real lessmap-server (server/).
+if(TARGET server_load_bench AND TARGET lessmap_server)
+  target_link_libraries(server_load_bench PRIVATE lessmap::server)
+  add_dependencies(server_load_bench lessmap-server)
+endif()
