@@ -17,9 +17,9 @@
 #include <memory>
 #include <vector>
 
+#include "client_sdk/mapping/local_mapper.h"
 #include "client_sdk/mapping/pose_graph.h"
 #include "client_sdk/odometry/odometry.h"
-#include "common/fusion/line_batch.h"
 #include "common/geometry/features.h"
 #include "common/io/tum.h"
 #include "common/map/keyframe.h"
@@ -29,10 +29,7 @@ namespace lessmap {
 
 struct MapBuilderOptions {
   OdometryOptions odometry;
-  // Keyframes.
-  double keyframe_distance_m = 2.0;
-  double keyframe_angle_rad = 0.35;
-  AssociationOptions association;
+  LocalMapperOptions local_mapping;
   // Loop closure.
   double loop_search_radius_m = 6.0;
   double loop_min_route_separation_m = 25.0;
@@ -76,8 +73,9 @@ class MapBuilder {
 
   void AddImu(const ImuSample& s) { odometry_.AddImu(s); }
   void AddWheel(const WheelSample& s) { odometry_.AddWheel(s); }
-  // One frame's features (body frame), after the IMU and wheel samples up to its time.
-  void AddFrame(const FrameFeatures& frame);
+  // One frame's features (body frame), after the IMU and wheel samples up to its time, and
+  // optionally the body-frame cells it saw (ObservedCells), for the keyframes' masks.
+  void AddFrame(const FrameFeatures& frame, const std::vector<Eigen::Vector2d>& observed_cells = {});
   // Closes the last keyframe and solves the graph a last time.
   void Finish();
 
@@ -97,12 +95,9 @@ class MapBuilder {
     SE2 odom_pose;           // odometry frame
     SE2 world_pose;          // optimized
     double route_m = 0.0;    // distance driven when it was created
-    std::unique_ptr<KeyframeBatcher> batcher;
-    std::vector<LineFeature> fused;       // closed keyframes: fused lines, keyframe frame
-    std::vector<double> fused_log_odds;
-    std::vector<int32_t> fused_observations;
-    std::vector<ContourPoint> points;     // closed keyframes: points along the fused lines
     bool closed = false;
+    LocalKeyframe data;      // batches and points, once closed
+    std::vector<LineFeature> fused;
   };
   struct FrameRecord {
     int64_t timestamp_ns;
@@ -112,12 +107,13 @@ class MapBuilder {
   };
 
   void StartKeyframe(const OdometryResult& odom);
-  void CloseKeyframe(int index);
+  void CloseKeyframe(int index, LocalKeyframe data);
   void DetectLoops(int index);
   void UpdateWorldPoses();
 
   MapBuilderOptions options_;
   Odometry odometry_;
+  LocalMapper local_mapper_;
   PoseGraph graph_;
   std::vector<Keyframe> keyframes_;
   std::vector<FrameRecord> frames_;

@@ -10,6 +10,7 @@ int main(int argc, char** argv) {
   CLI::App app{"lessmap: vehicle-side tools of LESS-Map Fleet (extract, eval, ...)"};
   app.require_subcommand(1);
   lessmap::tools::RegisterExtractCommand(app);
+  lessmap::tools::RegisterMapCommand(app);
   lessmap::tools::RegisterEvalMappingCommands(lessmap::tools::RegisterEvalCommand(app));
   try {
     app.parse(argc, argv);

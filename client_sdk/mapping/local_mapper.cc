@@ -1,0 +1,116 @@
+#include "client_sdk/mapping/local_mapper.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "common/fusion/log_odds.h"
+
+namespace lessmap {
+
+std::vector<LineFeature> LocalKeyframe::FusedLines() const {
+  std::vector<LineFeature> out;
+  out.reserve(batches.size());
+  for (const LineBatch& b : batches) out.push_back(b.fused);
+  return out;
+}
+
+MapKeyframe LocalKeyframe::ToMapKeyframe(uint64_t id, const SE2& world_from_frame,
+                                         const Eigen::Matrix3d& covariance, bool valid,
+                                         double cell_m) const {
+  MapKeyframe m;
+  m.id = id;
+  m.timestamp_ns = timestamp_ns;
+  m.world_from_keyframe = world_from_frame * frame_from_keyframe;
+  m.covariance = covariance;
+  m.valid = valid;
+  for (const LineBatch& b : batches) m.lines.push_back({b.fused, b.log_odds, b.observations});
+  if (!observed_cells.empty()) {
+    Eigen::AlignedBox2d box;
+    std::vector<Eigen::Vector2d> world;
+    for (const auto& c : observed_cells) {
+      world.push_back(m.world_from_keyframe * c);
+      box.extend(world.back());
+    }
+    const Eigen::Vector2d pad(cell_m, cell_m);
+    m.observed = ObservedMask::Covering(box.min() - pad, box.max() + pad, cell_m);
+    for (const auto& w : world) {
+      const Eigen::Vector2d rel = (w - m.observed.origin) / cell_m;
+      const int col = static_cast<int>(std::floor(rel.x())), row = static_cast<int>(std::floor(rel.y()));
+      if (col >= 0 && row >= 0 && col < m.observed.width && row < m.observed.height) m.observed.Set(col, row, true);
+    }
+  }
+  return m;
+}
+
+std::vector<Eigen::Vector2d> ObservedCells(const cv::Mat& label, const BevGrid& grid, double cell_m,
+                                           double min_fraction) {
+  std::vector<Eigen::Vector2d> out;
+  if (label.empty() || label.type() != CV_8U) return out;
+  const int k = std::max(1, static_cast<int>(std::round(cell_m / grid.cell_m())));
+  for (int r0 = 0; r0 + k <= label.rows; r0 += k)
+    for (int c0 = 0; c0 + k <= label.cols; c0 += k) {
+      int seen = 0;
+      for (int r = r0; r < r0 + k; ++r) {
+        const uint8_t* row = label.ptr<uint8_t>(r);
+        for (int c = c0; c < c0 + k; ++c) {
+          const Label l = static_cast<Label>(row[c]);
+          seen += l == Label::kGround || IsMarking(l);
+        }
+      }
+      if (seen >= min_fraction * k * k) out.push_back(grid.CellToBody(c0 + 0.5 * (k - 1), r0 + 0.5 * (k - 1)));
+    }
+  return out;
+}
+
+std::optional<LocalKeyframe> LocalMapper::AddFrame(const FrameFeatures& frame, const SE2& pose,
+                                                   const std::vector<Eigen::Vector2d>& observed) {
+  std::optional<LocalKeyframe> closed;
+  bool start = open_ == nullptr;
+  if (!start) {
+    const SE2 moved = open_->frame_from_keyframe.inverse() * pose;
+    start = moved.translation().norm() > options_.keyframe_distance_m ||
+            std::abs(moved.yaw()) > options_.keyframe_angle_rad;
+    if (start) closed = Close();
+  }
+  if (start) {
+    open_ = std::make_unique<Open>();
+    open_->timestamp_ns = frame.timestamp_ns;
+    open_->frame_from_keyframe = pose;
+    open_->batcher = std::make_unique<KeyframeBatcher>(options_.association);
+  }
+  const SE2 kf_from_body = open_->frame_from_keyframe.inverse() * pose;
+  for (const LineFeature& line : frame.lines) {
+    LineFeature moved = line;
+    moved.p0 = kf_from_body * line.p0;
+    moved.p1 = kf_from_body * line.p1;
+    moved.normal = kf_from_body.Rotate(line.normal);
+    open_->batcher->Add(moved);
+  }
+  for (const auto& c : observed) open_->observed.push_back(kf_from_body * c);
+  return closed;
+}
+
+std::optional<LocalKeyframe> LocalMapper::Flush() {
+  if (!open_) return std::nullopt;
+  return Close();
+}
+
+LocalKeyframe LocalMapper::Close() {
+  LocalKeyframe kf;
+  kf.timestamp_ns = open_->timestamp_ns;
+  kf.frame_from_keyframe = open_->frame_from_keyframe;
+  kf.batches = open_->batcher->batches();
+  kf.points = open_->batcher->SamplePoints(options_.point_spacing_m);
+  // Deduplicate observed cells on the coarse grid of the keyframe frame.
+  std::set<std::pair<int, int>> cells;
+  const double c = options_.observed_cell_m;
+  for (const auto& p : open_->observed) {
+    const std::pair<int, int> key{static_cast<int>(std::floor(p.x() / c)), static_cast<int>(std::floor(p.y() / c))};
+    if (cells.insert(key).second) kf.observed_cells.push_back(Eigen::Vector2d((key.first + 0.5) * c, (key.second + 0.5) * c));
+  }
+  open_.reset();
+  return kf;
+}
+
+}  // namespace lessmap

@@ -1,0 +1,195 @@
+#include "client_sdk/mapping/map_builder.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/fusion/log_odds.h"
+#include "common/registration/overlap.h"
+
+namespace lessmap {
+
+MapBuilderOptions::MapBuilderOptions() {
+  // Loop candidates start from drifted poses: a wider gate than frame-to-frame odometry.
+  loop_registration.initial_gate_m = 1.0;
+  loop_registration.final_gate_m = 0.1;
+  loop_registration.gate_shrink_iterations = 6;
+  loop_registration.max_iterations = 30;
+}
+
+MapBuilder::MapBuilder(MapBuilderOptions options)
+    : options_(options), odometry_(options.odometry), local_mapper_(options.local_mapping),
+      graph_(options.graph) {}
+
+void MapBuilder::AddFrame(const FrameFeatures& frame, const std::vector<Eigen::Vector2d>& observed) {
+  const OdometryResult odom = odometry_.ProcessFrame(frame);
+  ++stats_.frames;
+  stats_.frames_registered += odom.registered;
+  if (have_last_) route_m_ += (last_odom_.inverse() * odom.odom_from_body).translation().norm();
+  last_odom_ = odom.odom_from_body;
+  have_last_ = true;
+
+  // Local mapping in the odometry frame; a closed keyframe means this frame starts a new one.
+  const bool had_open = local_mapper_.has_open_keyframe();
+  std::optional<LocalKeyframe> closed = local_mapper_.AddFrame(frame, odom.odom_from_body, observed);
+  if (closed) CloseKeyframe(static_cast<int>(keyframes_.size()) - 1, std::move(*closed));
+  if (!had_open || closed) StartKeyframe(odom);
+  const Keyframe& kf = keyframes_.back();
+  frames_.push_back({frame.timestamp_ns, static_cast<int>(keyframes_.size()) - 1,
+                     kf.odom_pose.inverse() * odom.odom_from_body, odom.odom_from_body});
+}
+
+void MapBuilder::StartKeyframe(const OdometryResult& odom) {
+  Keyframe kf;
+  kf.timestamp_ns = odom.timestamp_ns;
+  kf.odom_pose = odom.odom_from_body;
+  kf.route_m = route_m_;
+  if (keyframes_.empty()) {
+    kf.world_pose = odom.odom_from_body;
+    graph_.AddNode(kf.world_pose);
+  } else {
+    const Keyframe& prev = keyframes_.back();
+    const SE2 rel = prev.odom_pose.inverse() * kf.odom_pose;
+    kf.world_pose = prev.world_pose * rel;
+    const int from = static_cast<int>(keyframes_.size()) - 1;
+    const int to = graph_.AddNode(kf.world_pose);
+    // Odometry factor: drift grows with the distance driven between the two keyframes.
+    const double d = std::max(0.05, kf.route_m - prev.route_m);
+    const double st = options_.odometry_sigma_per_m * d;
+    const double sy = options_.odometry_yaw_sigma_per_m * d;
+    graph_.AddOdometry(from, to, rel, Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
+    // Gyro factor: the preintegrated yaw between the keyframes, independent of registration.
+    const PreintegratedMotion pre = odometry_.Preintegrated(prev.timestamp_ns, kf.timestamp_ns);
+    const double sigma = std::sqrt(std::max(pre.covariance(2, 2), 1e-8));
+    graph_.AddYaw(from, to, pre.delta.yaw(), sigma);
+  }
+  keyframes_.push_back(std::move(kf));
+  ++stats_.keyframes;
+}
+
+void MapBuilder::CloseKeyframe(int index, LocalKeyframe data) {
+  Keyframe& kf = keyframes_[index];
+  kf.closed = true;
+  kf.fused = data.FusedLines();
+  kf.data = std::move(data);
+  DetectLoops(index);
+}
+
+void MapBuilder::DetectLoops(int index) {
+  const Keyframe& cur = keyframes_[index];
+  if (cur.data.points.size() < 50) return;
+  // Candidates: near in the current estimate, far along the route.
+  std::vector<std::pair<double, int>> candidates;
+  for (int j = 0; j < index; ++j) {
+    const Keyframe& c = keyframes_[j];
+    if (!c.closed || c.fused.empty()) continue;
+    if (cur.route_m - c.route_m < options_.loop_min_route_separation_m) continue;
+    const double dist = (c.world_pose.translation() - cur.world_pose.translation()).norm();
+    if (dist < options_.loop_search_radius_m) candidates.push_back({dist, j});
+  }
+  std::sort(candidates.begin(), candidates.end());
+  if (static_cast<int>(candidates.size()) > options_.loop_max_candidates)
+    candidates.resize(options_.loop_max_candidates);
+  bool added = false;
+  for (const auto& [dist, j] : candidates) {
+    ++stats_.loop_candidates;
+    const Keyframe& c = keyframes_[j];
+    const RegistrationTarget target = RegistrationTarget::FromLines(c.fused);
+    const SE2 initial = c.world_pose.inverse() * cur.world_pose;
+    const RegistrationResult r = Register(cur.data.points, target, initial, options_.loop_registration);
+    LoopClosureRecord rec;
+    rec.from_keyframe = j;
+    rec.to_keyframe = index;
+    if (!r.converged || r.degenerate) {
+      loops_.push_back(rec);
+      continue;
+    }
+    const SE2 correction = initial.inverse() * r.target_from_source;
+    // Overlap ratio, eq. (7)-(8): how much of this keyframe merges into the candidate.
+    rec.overlap = OverlapRatio(TransformLines(cur.fused, r.target_from_source), c.fused,
+                               options_.local_mapping.association);
+    rec.accepted = rec.overlap >= options_.loop_min_overlap &&
+                   correction.translation().norm() <= options_.loop_max_correction_m &&
+                   std::abs(correction.yaw()) <= options_.loop_max_correction_rad;
+    loops_.push_back(rec);
+    if (!rec.accepted) continue;
+    Eigen::Matrix3d cov = r.covariance;
+    cov += Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.002 * 0.002).asDiagonal();
+    graph_.AddLoop(j, index, r.target_from_source, cov);
+    ++stats_.loops_accepted;
+    added = true;
+  }
+  if (added) UpdateWorldPoses();
+}
+
+void MapBuilder::UpdateWorldPoses() {
+  std::vector<LoopReport> reports;
+  if (!graph_.OptimizeRejectingOutliers(&reports)) return;
+  stats_.loops_rejected_by_graph = 0;
+  for (const LoopReport& rep : reports) {
+    if (!rep.rejected) continue;
+    ++stats_.loops_rejected_by_graph;
+    for (auto& l : loops_)
+      if (l.accepted && l.from_keyframe == rep.from && l.to_keyframe == rep.to) l.rejected_by_graph = true;
+  }
+  for (size_t i = 0; i < keyframes_.size(); ++i) keyframes_[i].world_pose = graph_.node(static_cast<int>(i));
+}
+
+void MapBuilder::Finish() {
+  std::optional<LocalKeyframe> last = local_mapper_.Flush();
+  if (last) CloseKeyframe(static_cast<int>(keyframes_.size()) - 1, std::move(*last));
+  UpdateWorldPoses();
+}
+
+std::vector<StampedPose> MapBuilder::Trajectory(bool optimized) const {
+  std::vector<StampedPose> out;
+  out.reserve(frames_.size());
+  for (const FrameRecord& f : frames_) {
+    StampedPose p;
+    p.timestamp_ns = f.timestamp_ns;
+    const SE2 pose = optimized ? keyframes_[f.keyframe].world_pose * f.keyframe_from_body : f.odom_from_body;
+    p.world_from_body = pose.ToIsometry3();
+    out.push_back(p);
+  }
+  return out;
+}
+
+std::vector<MapKeyframe> MapBuilder::Keyframes() const {
+  std::vector<MapKeyframe> out;
+  for (size_t i = 0; i < keyframes_.size(); ++i) {
+    const Keyframe& kf = keyframes_[i];
+    if (!kf.closed) continue;
+    // The keyframe's world pose: optimized node = world_from_odom * odom_pose.
+    const SE2 world_from_odom = kf.world_pose * kf.odom_pose.inverse();
+    out.push_back(kf.data.ToMapKeyframe(i, world_from_odom, Eigen::Matrix3d::Identity() * 1e-4, true,
+                                        options_.local_mapping.observed_cell_m));
+  }
+  return out;
+}
+
+std::vector<MapLine> MapBuilder::GlobalMap() const {
+  // The same batch logic as local mapping, in W: each keyframe batch is one weighted vote.
+  KeyframeBatcher global(options_.local_mapping.association);
+  for (const Keyframe& kf : keyframes_) {
+    if (!kf.closed) continue;
+    for (const LineBatch& b : kf.data.batches) {
+      LineFeature w = b.fused;
+      w.p0 = kf.world_pose * w.p0;
+      w.p1 = kf.world_pose * w.p1;
+      w.normal = kf.world_pose.Rotate(w.normal);
+      global.AddWeighted(w, b.log_odds, b.observations);
+    }
+  }
+  std::vector<MapLine> out;
+  uint64_t id = 1;
+  for (const LineBatch& b : global.batches()) {
+    if (b.log_odds < options_.min_map_log_odds || b.observations < options_.min_map_observations ||
+        b.fused.Length() < options_.min_map_line_length_m)
+      continue;
+    MapLine m = FromLineFeature(b.fused, id++, b.log_odds, b.observations);
+    m.tentative = false;
+    out.push_back(m);
+  }
+  return out;
+}
+
+}  // namespace lessmap
