@@ -225,6 +225,8 @@ RegistrationResult Register(const std::vector<ContourPoint>& source_points,
   for (const ContourPoint& p : source_points) spread_sq += (p.position - centroid).squaredNorm();
   const double spread = std::max(0.1, std::sqrt(spread_sq / static_cast<double>(n_src)));
 
+  // Parameters (x, y, spread * yaw) make the Hessian's eigenvalues comparable in units.
+  const Eigen::Matrix3d S = Eigen::Vector3d(1.0, 1.0, 1.0 / spread).asDiagonal();
   const double min_normal_cos = o.use_normals ? std::cos(o.max_normal_angle_rad) : -2.0;
   const double inv_sigma_sq = 1.0 / (o.residual_sigma_m * o.residual_sigma_m);
   const double gate_decay =
@@ -296,17 +298,31 @@ RegistrationResult Register(const std::vector<ContourPoint>& source_points,
     }
     const Accum a = accumulate(x, gate, reassociate);
     if (a.inliers < 3 && !prior) break;
-    Eigen::Matrix3d H = a.H * inv_sigma_sq;
-    Eigen::Vector3d g = a.g * inv_sigma_sq;
+    Eigen::Vector3d dx;
     if (prior) {
+      Eigen::Matrix3d H = a.H * inv_sigma_sq;
+      Eigen::Vector3d g = a.g * inv_sigma_sq;
       Eigen::Vector3d e = x - x_prior;
       e.z() = NormalizeAngle(e.z());
       H += prior->information;
       g += prior->information * e;
+      H.diagonal().array() += 1e-9 * std::max(1e-12, H.trace());
+      dx = -H.ldlt().solve(g);
+    } else {
+      // Without a prior, a (near-)degenerate direction is left where the initial guess put
+      // it: the step is solved only in the well-observed eigen-directions of the scaled
+      // Hessian (solution remapping), so noise cannot drag the pose along a corridor.
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S * a.H * S);
+      const Eigen::Vector3d ev = es.eigenvalues();
+      const Eigen::Vector3d gs = S * a.g;
+      Eigen::Vector3d dxs = Eigen::Vector3d::Zero();
+      for (int k = 0; k < 3; ++k) {
+        if (ev[k] <= 0.0 || ev[k] < o.degeneracy_eigen_ratio * ev[2]) continue;
+        const Eigen::Vector3d v = es.eigenvectors().col(k);
+        dxs -= (v.dot(gs) / ev[k]) * v;
+      }
+      dx = S * dxs;
     }
-    // Tiny Levenberg damping keeps a null direction (no prior) from producing a wild step.
-    H.diagonal().array() += 1e-9 * std::max(1e-12, H.trace());
-    const Eigen::Vector3d dx = -H.ldlt().solve(g);
     if (!dx.allFinite()) break;
     x += dx;
     x.z() = NormalizeAngle(x.z());
@@ -341,7 +357,6 @@ RegistrationResult Register(const std::vector<ContourPoint>& source_points,
   result.covariance = FlooredInverse(posterior);
 
   // Degeneracy on the data Hessian with yaw expressed as arc length at the source spread.
-  const Eigen::Matrix3d S = Eigen::Vector3d(1.0, 1.0, 1.0 / spread).asDiagonal();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S * a.H * S);
   const Eigen::Vector3d ev = es.eigenvalues();  // ascending
   if (ev[2] <= 0.0 || ev[0] < o.degeneracy_eigen_ratio * ev[2]) {

@@ -4,10 +4,15 @@
 //
 //   build/bin/registration_bench [--pairs 200] [--seed 1] [--init-sigma-m 0.05]
 //                                [--init-sigma-deg 1] [--icp-max-iterations 20]
+//   build/bin/registration_bench --dataset DIR [--segmenter classical|labels] [--frame-step 1]
+// The second form runs the real front end on a simulated data set's consecutive frames and
+// takes the truth from its groundtruth.tum.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <random>
 #include <ctime>
 #include <string>
 #include <utility>
@@ -15,6 +20,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include "absl/status/statusor.h"
+#include "common/frontend/front_end.h"
+#include "common/io/dataset.h"
 #include "common/registration/point_to_line.h"
 #include "tests/bench/point_icp.h"
 #include "tests/bench/synthetic_frames.h"
@@ -72,6 +80,73 @@ struct Series {
   }
 };
 
+// The planar ground-truth pose nearest to `t` (within 5 ms).
+absl::StatusOr<SE2> TruthAt(const Dataset& ds, int64_t t) {
+  const auto& gt = ds.ground_truth();
+  auto it = std::lower_bound(gt.begin(), gt.end(), t,
+                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
+  const StampedPose* best = it != gt.end() ? &*it : nullptr;
+  if (it != gt.begin() &&
+      (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
+    best = &*std::prev(it);
+  if (!best || std::llabs(best->timestamp_ns - t) > 5'000'000)
+    return absl::NotFoundError("no ground-truth pose within 5 ms of frame " + std::to_string(t));
+  return best->Planar();
+}
+
+// Consecutive frame pairs of a data set through the real front end.
+absl::StatusOr<std::vector<FramePair>> DatasetPairs(const std::string& dir,
+                                                    const std::string& segmenter_name,
+                                                    int frame_step, int max_pairs,
+                                                    const PairOptions& po, uint32_t seed) {
+  auto ds = Dataset::Open(dir);
+  if (!ds.ok()) return ds.status();
+  SegmenterOptions so;
+  so.name = segmenter_name;
+  so.dataset_dir = ds->dir();
+  auto segmenter = CreateSegmenter(so);
+  if (!segmenter.ok()) return segmenter.status();
+  auto fe = FrontEnd::Create(ds->rig(), FrontEndOptions{}, std::move(*segmenter));
+  if (!fe.ok()) return fe.status();
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::vector<FramePair> pairs;
+  FrameFeatures prev;
+  SE2 prev_pose;
+  bool have_prev = false;
+  for (size_t f = 0; f < ds->num_frames() && static_cast<int>(pairs.size()) < max_pairs;
+       f += frame_step) {
+    const int64_t t = ds->frame_timestamps()[f];
+    std::vector<cv::Mat> images;
+    for (size_t c = 0; c < ds->rig().cameras.size(); ++c) {
+      auto img = ds->LoadImage(f, c);
+      if (!img.ok()) return img.status();
+      images.push_back(std::move(*img));
+    }
+    auto features = fe->Process(images, t);
+    if (!features.ok()) return features.status();
+    auto pose = TruthAt(*ds, t);
+    if (!pose.ok()) return pose.status();
+    if (have_prev) {
+      FramePair p;
+      p.target = std::move(prev);
+      p.source = *features;
+      p.world_from_target = prev_pose;
+      p.world_from_source = *pose;
+      p.target_from_source = prev_pose.inverse() * *pose;
+      p.initial_target_from_source =
+          p.target_from_source * SE2(po.initial_sigma_m * gauss(rng), po.initial_sigma_m * gauss(rng),
+                                     po.initial_sigma_rad * gauss(rng));
+      pairs.push_back(std::move(p));
+    }
+    prev = std::move(*features);
+    prev_pose = *pose;
+    have_prev = true;
+  }
+  if (pairs.empty()) return absl::InvalidArgumentError("data set " + dir + " has fewer than two frames");
+  return pairs;
+}
+
 int Run(int argc, char** argv) {
   CLI::App app{"Registration bench: ours vs point-to-point ICP on the same frame pairs"};
   int pairs = 200;
@@ -90,6 +165,14 @@ int Run(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_option("--max-range-m", max_range_m, "feature range around the vehicle")
       ->check(CLI::PositiveNumber);
+  std::string dataset_dir, segmenter_name = "classical";
+  int frame_step = 1;
+  app.add_option("--dataset", dataset_dir, "use a simulated data set's frames (real front end)")
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--segmenter", segmenter_name, "front end segmenter for --dataset")
+      ->check(CLI::IsMember({"classical", "labels"}));
+  app.add_option("--frame-step", frame_step, "pair frame i with frame i + step (--dataset)")
+      ->check(CLI::PositiveNumber);
   app.add_flag("--wall-clock", g_wall_clock, "time with the wall clock instead of thread CPU time");
   CLI11_PARSE(app, argc, argv);
 
@@ -107,10 +190,22 @@ int Run(int argc, char** argv) {
   Series ours{"ours (frame, grid NN)"}, ours_kd{"ours (frame, kd-tree NN)"},
       ours_lines{"ours (lines target)"},
       icp{"point-to-point ICP"}, init{"initial guess"};
+  std::vector<FramePair> all_pairs;
+  if (!dataset_dir.empty()) {
+    auto loaded = DatasetPairs(dataset_dir, segmenter_name, frame_step, pairs + 3, pair_options, seed);
+    if (!loaded.ok()) {
+      std::fprintf(stderr, "registration_bench: %s\n", std::string(loaded.status().message()).c_str());
+      return 1;
+    }
+    all_pairs = std::move(*loaded);
+  } else {
+    for (int i = 0; i < pairs + 3; ++i) all_pairs.push_back(gen.NextPair(pair_options));
+  }
+  const int warmup_pairs = std::min<int>(3, static_cast<int>(all_pairs.size()) - 1);
   std::vector<double> source_points, target_points;
-  for (int i = 0; i < pairs + 3; ++i) {
-    const FramePair p = gen.NextPair(pair_options);
-    const bool warmup = i < 3;
+  for (size_t i = 0; i < all_pairs.size(); ++i) {
+    const FramePair& p = all_pairs[i];
+    const bool warmup = static_cast<int>(i) < warmup_pairs;
     Stopwatch sw;
     const RegistrationTarget target = RegistrationTarget::FromFrame(p.target);
     const double build_ours = sw.Ms();
@@ -145,6 +240,14 @@ int Run(int argc, char** argv) {
         PointToPointIcp(p.source.points, icp_target, p.initial_target_from_source, icp_options);
     const double reg_icp = sw.Ms();
     if (warmup) continue;
+    if (std::getenv("LESSMAP_BENCH_VERBOSE")) {
+      const double e = (r.target_from_source.translation() - p.target_from_source.translation()).norm();
+      const double e0 =
+          (p.initial_target_from_source.translation() - p.target_from_source.translation()).norm();
+      std::printf("pair %zu: err %.3f init %.3f icp %.3f degenerate %d inliers %.2f iters %d pts %zu/%zu\n", i,
+                  e, e0, (ri.target_from_source.translation() - p.target_from_source.translation()).norm(),
+                  r.degenerate, r.inlier_ratio, r.iterations, p.source.points.size(), p.target.points.size());
+    }
 
     source_points.push_back(p.source.points.size());
     target_points.push_back(p.target.points.size());
@@ -159,12 +262,16 @@ int Run(int argc, char** argv) {
     init.Add(0, 0, p.initial_target_from_source, p.target_from_source, 0, false);
   }
 
-  std::printf("registration bench: %d pairs, seed %u, source points median %.0f (p10 %.0f, p90 %.0f), "
+  std::printf("source: %s\n", dataset_dir.empty() ? "synthetic frame pairs (tests/bench/synthetic_frames)"
+                                                  : ("data set " + dataset_dir + ", front end " +
+                                                     segmenter_name).c_str());
+  std::printf("registration bench: %zu pairs, seed %u, source points median %.0f (p10 %.0f, p90 %.0f), "
               "target points median %.0f\n",
-              pairs, seed, Percentile(source_points, 0.5), Percentile(source_points, 0.1),
+              ours.reg_ms.size(), seed, Percentile(source_points, 0.5), Percentile(source_points, 0.1),
               Percentile(source_points, 0.9), Percentile(target_points, 0.5));
-  std::printf("motion 0.1-0.4 m, 1-5 deg; initial guess sigma %.3f m, %.2f deg; ICP max iterations %d; "
+  std::printf("%s; initial guess sigma %.3f m, %.2f deg; ICP max iterations %d; "
               "times are %s\n\n",
+              dataset_dir.empty() ? "motion 0.1-0.4 m, 1-5 deg" : "motion from the data set",
               init_sigma_m, init_sigma_deg, icp_max_iterations,
               g_wall_clock ? "wall clock" : "thread CPU time");
   std::printf("| %-24s | %6s | %6s | %6s | %5s | %6s | %6s | %6s | %6s | %5s |\n", "method",
