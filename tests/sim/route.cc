@@ -148,7 +148,18 @@ struct Graph {
   }
 };
 
-Graph BuildGraph(const std::vector<Polyline>& aisles) {
+Graph BuildGraph(const std::vector<Polyline>& input) {
+  // A closed polyline (a ring road) would be an edge from a node to itself: split it in two.
+  std::vector<Polyline> aisles;
+  for (const auto& a : input) {
+    if (a.size() >= 3 && (a.front() - a.back()).norm() < kNodeMergeM) {
+      const size_t mid = a.size() / 2;
+      aisles.emplace_back(a.begin(), a.begin() + mid + 1);
+      aisles.emplace_back(a.begin() + mid, a.end());
+    } else {
+      aisles.push_back(a);
+    }
+  }
   Graph g;
   for (const auto& a : aisles) {
     if (a.size() < 2) continue;
