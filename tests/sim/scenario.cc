@@ -19,18 +19,12 @@
 #include "tests/sim/lighting.h"
 #include "tests/sim/motion_sensors.h"
 #include "tests/sim/world_gen.h"
-#if __has_include("tests/sim/variants.h")
 #include "tests/sim/variants.h"
-#define LESSMAP_SIM_HAS_VARIANTS 1
-#endif
 #if __has_include("tests/sim/floor_world.h")
 #include "tests/sim/floor_world.h"
 #define LESSMAP_SIM_HAS_FLOOR 1
 #endif
-#if __has_include("tests/sim/world_geojson.h")
 #include "tests/sim/world_geojson.h"
-#define LESSMAP_SIM_HAS_WORLD_GEOJSON 1
-#endif
 
 namespace lessmap::sim {
 namespace {
@@ -40,40 +34,6 @@ namespace fs = std::filesystem;
 absl::Status Invalid(const std::string& what) { return absl::InvalidArgumentError(what); }
 
 bool Finite(double v) { return std::isfinite(v); }
-
-std::vector<GeoFeature> WorldFeatures(const World& world) {
-#ifdef LESSMAP_SIM_HAS_WORLD_GEOJSON
-  return WorldToGeoJson(world);
-#else
-  // Until world_geojson.h lands: the same schema (kind, id, type, colour, wear).
-  std::vector<GeoFeature> out;
-  for (const Marking& m : world.markings) {
-    GeoFeature f;
-    f.type = GeoFeature::Type::kPolygon;
-    f.rings = {m.polygon};
-    f.properties = {{"kind", "marking"},
-                    {"id", m.id},
-                    {"type", MarkingTypeName(m.type)},
-                    {"colour", m.colour == Label::kYellowPaint ? "yellow" : "white"},
-                    {"wear", m.wear}};
-    out.push_back(std::move(f));
-  }
-  for (const Occluder& o : world.occluders) {
-    GeoFeature f;
-    f.type = GeoFeature::Type::kPolygon;
-    const Eigen::Rotation2Dd r(o.yaw);
-    std::vector<Eigen::Vector2d> ring;
-    for (auto [sx, sy] : {std::pair{1, 1}, {-1, 1}, {-1, -1}, {1, -1}})
-      ring.push_back(o.center + r * Eigen::Vector2d(sx * o.half_extent.x(), sy * o.half_extent.y()));
-    f.rings = {ring};
-    f.properties = {{"kind", "occluder"},
-                    {"occluder", o.kind == Occluder::Kind::kCar ? "car" : "pillar"},
-                    {"height_m", o.height}};
-    out.push_back(std::move(f));
-  }
-  return out;
-#endif
-}
 
 }  // namespace
 
@@ -107,12 +67,7 @@ absl::Status CheckOutputDirectory(const std::string& dir) {
 
 absl::Status ValidateScenario(const ScenarioOptions& o) {
   RETURN_IF_ERROR(ParsePreset(o.preset).status());
-#ifdef LESSMAP_SIM_HAS_VARIANTS
   RETURN_IF_ERROR(ParseVariant(o.variant).status());
-#else
-  if (o.variant != "none")
-    return Invalid(absl::StrCat("unknown variant '", o.variant, "' (this build supports: none)"));
-#endif
   if (!(o.variant_fraction > 0.0 && o.variant_fraction <= 1.0))
     return Invalid(absl::StrCat("variant fraction must be in (0, 1], got ", o.variant_fraction));
   if (!o.floor_png.empty()) {
@@ -180,14 +135,12 @@ absl::StatusOr<std::unique_ptr<SimVehicle>> SimVehicle::Create(const ScenarioOpt
     ASSIGN_OR_RETURN(world, GenerateWorld(wo));
     v->world_kind_ = o.indoor ? "procedural-indoor" : "procedural-outdoor";
   }
-#ifdef LESSMAP_SIM_HAS_VARIANTS
   {
     ASSIGN_OR_RETURN(const Variant variant, ParseVariant(o.variant));
     if (variant != Variant::kNone) {
       ASSIGN_OR_RETURN(world, ApplyVariant(world, variant, seed + 101, o.variant_fraction));
     }
   }
-#endif
   v->world_ = std::make_unique<World>(std::move(world));
 
   RouteOptions ro;
@@ -284,7 +237,7 @@ absl::Status WriteDataset(const ScenarioOptions& options, const std::string& out
   o.render_threads = 1;
   ASSIGN_OR_RETURN(std::unique_ptr<SimVehicle> vehicle, SimVehicle::Create(o));
   ASSIGN_OR_RETURN(DatasetWriter writer, DatasetWriter::Create(out_dir, vehicle->calibration()));
-  RETURN_IF_ERROR(writer.WriteWorldGeoJson(SerializeGeoJson(WorldFeatures(vehicle->world()))));
+  RETURN_IF_ERROR(writer.WriteWorldGeoJson(SerializeGeoJson(WorldToGeoJson(vehicle->world()))));
 
   // Pipeline: one thread renders frames in order into a small queue; two writers (this
   // thread and one more) encode and write them, as PNG encoding costs more than rendering.

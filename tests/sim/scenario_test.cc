@@ -86,6 +86,20 @@ TEST(ScenarioTest, WritesADatasetThatReadsBack) {
   fs::remove_all(dir);
 }
 
+TEST(ScenarioTest, VariantChangesTheWorldNotTheRoute) {
+  auto base = SimVehicle::Create(Short());
+  ScenarioOptions o = Short();
+  o.variant = "removed";
+  auto changed = SimVehicle::Create(o);
+  ASSERT_TRUE(base.ok() && changed.ok()) << changed.status();
+  EXPECT_LT((*changed)->world().markings.size(), (*base)->world().markings.size());
+  EXPECT_EQ((*changed)->Meta().variant, "removed");
+  ASSERT_EQ((*changed)->num_frames(), (*base)->num_frames());
+  const int64_t t = (*base)->frame_time_ns((*base)->num_frames() / 2);
+  EXPECT_LT(((*changed)->trajectory().StateAt(t).world_from_body.translation() -
+             (*base)->trajectory().StateAt(t).world_from_body.translation()).norm(), 1e-9);
+}
+
 TEST(ScenarioTest, BadInputsFailBeforeAnythingIsWritten) {
   const std::string dir = ::testing::TempDir() + "/scenario_bad";
   fs::remove_all(dir);
