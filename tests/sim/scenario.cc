@@ -20,10 +20,7 @@
 #include "tests/sim/motion_sensors.h"
 #include "tests/sim/world_gen.h"
 #include "tests/sim/variants.h"
-#if __has_include("tests/sim/floor_world.h")
 #include "tests/sim/floor_world.h"
-#define LESSMAP_SIM_HAS_FLOOR 1
-#endif
 #include "tests/sim/world_geojson.h"
 
 namespace lessmap::sim {
@@ -76,9 +73,6 @@ absl::Status ValidateScenario(const ScenarioOptions& o) {
     if (!(o.floor_mpp > 0.0) || !Finite(o.floor_mpp))
       return Invalid(absl::StrCat("floor image needs a positive metres-per-pixel (--mpp), got ",
                                   o.floor_mpp));
-#ifndef LESSMAP_SIM_HAS_FLOOR
-    return absl::UnimplementedError("floor-image worlds are not in this build yet");
-#endif
   } else if (o.floor_mpp != 0.0) {
     return Invalid("metres per pixel (--mpp) given without a floor image (--floor)");
   }
@@ -123,10 +117,8 @@ absl::StatusOr<std::unique_ptr<SimVehicle>> SimVehicle::Create(const ScenarioOpt
   const uint64_t seed = o.seed;
   World world;
   if (!o.floor_png.empty()) {
-#ifdef LESSMAP_SIM_HAS_FLOOR
     ASSIGN_OR_RETURN(world, WorldFromFloorImage(o.floor_png, o.floor_mpp, seed));
     v->world_kind_ = absl::StrCat("floor:", fs::path(o.floor_png).filename().string());
-#endif
   } else {
     WorldOptions wo;
     wo.seed = seed;

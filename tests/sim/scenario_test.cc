@@ -4,6 +4,8 @@
 #include <fstream>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common/io/dataset.h"
 #include "common/io/geojson.h"
@@ -98,6 +100,32 @@ TEST(ScenarioTest, VariantChangesTheWorldNotTheRoute) {
   const int64_t t = (*base)->frame_time_ns((*base)->num_frames() / 2);
   EXPECT_LT(((*changed)->trajectory().StateAt(t).world_from_body.translation() -
              (*base)->trajectory().StateAt(t).world_from_body.translation()).norm(), 1e-9);
+}
+
+TEST(ScenarioTest, FloorImageWorldWithWaypoints) {
+  // A 40 x 24 m floor at 5 cm/px: grey concrete, white slot lines across the top and bottom.
+  cv::Mat floor(480, 800, CV_8UC3, cv::Scalar(95, 95, 95));
+  for (int i = 0; i < 14; ++i) {
+    cv::rectangle(floor, cv::Rect(60 + 50 * i, 20, 3, 100), cv::Scalar(235, 235, 235), cv::FILLED);
+    cv::rectangle(floor, cv::Rect(60 + 50 * i, 360, 3, 100), cv::Scalar(235, 235, 235), cv::FILLED);
+  }
+  const std::string png = ::testing::TempDir() + "/scenario_floor_world.png";
+  const std::string csv = ::testing::TempDir() + "/scenario_floor_route.csv";
+  ASSERT_TRUE(cv::imwrite(png, floor));
+  std::ofstream(csv) << "x,y\n5,12\n15,12\n25,12\n35,12\n";
+  ScenarioOptions o = Short();
+  o.floor_png = png;
+  o.floor_mpp = 0.05;
+  o.waypoints_csv = csv;
+  o.route_length_m = 20;
+  auto v = SimVehicle::Create(o);
+  ASSERT_TRUE(v.ok()) << v.status();
+  EXPECT_EQ((*v)->Meta().world, "floor:scenario_floor_world.png");
+  const SimFrame f = (*v)->RenderFrame((*v)->num_frames() / 2);
+  ASSERT_EQ(f.labels.size(), 4u);
+  // The side cameras see the painted slot lines.
+  EXPECT_GT(cv::countNonZero(f.labels[2] == uchar(Label::kWhitePaint)), 100);
+  EXPECT_GT(cv::countNonZero(f.labels[3] == uchar(Label::kWhitePaint)), 100);
 }
 
 TEST(ScenarioTest, BadInputsFailBeforeAnythingIsWritten) {
