@@ -7,6 +7,28 @@
 #include "absl/strings/str_cat.h"
 
 namespace lessmap {
+namespace {
+
+// True when the segment from + s (to - from), s in [s0, 1], meets the box.
+bool SegmentHitsBox(const Eigen::Vector3d& from, const Eigen::Vector3d& to, double s0,
+                    const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  const Eigen::Vector3d d = to - from;
+  double t0 = s0, t1 = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) {
+      if (from[k] < lo[k] || from[k] > hi[k]) return false;
+      continue;
+    }
+    double a = (lo[k] - from[k]) / d[k], b = (hi[k] - from[k]) / d[k];
+    if (a > b) std::swap(a, b);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, b);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+
+}  // namespace
 
 BevGrid::BevGrid(const BevGridOptions& o)
     : cell_m_(o.cell_m), x_max_(o.x_max_m), y_max_(o.y_max_m),
@@ -64,6 +86,9 @@ absl::StatusOr<BevStitcher> BevStitcher::Create(const Rig& rig, const BevGridOpt
         if (p.x() > options.footprint_x_min_m && p.x() < options.footprint_x_max_m &&
             std::abs(p.y()) < options.footprint_y_half_m)
           continue;
+        const Eigen::Vector3d ground(p.x(), p.y(), 0.0);
+        const double s0 = 0.05 / std::max((ground - centre).norm(), 0.05);
+        if (SegmentHitsBox(centre, ground, s0, options.body_min_m, options.body_max_m)) continue;
         Eigen::Vector2d uv;
         if (!cam.model.RayToPixel(camera_from_body * Eigen::Vector3d(p.x(), p.y(), 0.0), &uv) ||
             !cam.model.InImage(uv))

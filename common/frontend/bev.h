@@ -70,6 +70,11 @@ struct StitchOptions {
   // The vehicle's own footprint in B [m] (no camera sees the ground under the car).
   double footprint_x_min_m = -1.1, footprint_x_max_m = 3.8;
   double footprint_y_half_m = 1.0;
+  // The vehicle's body as a box in B [m] (a mid-size car, bumper to bumper, sills to roof):
+  // ground that a camera sees only through the body is not seen by that camera. Rays are
+  // tested from 5 cm in front of the camera, so cameras mounted on the body's surface work.
+  Eigen::Vector3d body_min_m{-1.0, -0.95, 0.3};
+  Eigen::Vector3d body_max_m{3.7, 0.95, 1.5};
 };
 
 class BevStitcher {

@@ -52,10 +52,16 @@ class ClassicalSegmenter : public Segmenter {
       return absl::InvalidArgumentError("classical segmenter: image does not match the grid");
     const double cell = ctx_.cell_m;
 
-    // Brightness g = (R + G) / 2, smoothed.
-    cv::transform(bgr, grey_, cv::Matx13f(0.f, 0.5f, 0.5f));
+    // Brightness g = (R + G) / 2; a smoothed copy detects paint against noise, the raw one
+    // places its edges.
+    cv::transform(bgr, raw_, cv::Matx13f(0.f, 0.5f, 0.5f));
     const int k = OddCells(o_.smoothing_m, cell);
-    if (k > 1) cv::blur(grey_, grey_, cv::Size(k, k));
+    if (k > 1) cv::blur(raw_, grey_, cv::Size(k, k));
+    else raw_.copyTo(grey_);
+    // Local paint level: the brightest cell within about one stroke width. An edge lies where
+    // the brightness is halfway between background and paint, independent of blur.
+    const int pk = OddCells(o_.stroke_window_m, cell, 3);
+    cv::dilate(grey_, peak_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(pk, pk)));
 
     // Local background: opening at quarter resolution; unknown cells must not pull the
     // minimum down, so they are set to white first (see the opening's support argument).
@@ -81,6 +87,8 @@ class ClassicalSegmenter : public Segmenter {
     const double yellow = o_.max_yellow_blue_fraction;
     for (int r = 0; r < bgr.rows; ++r) {
       const uint8_t* g = grey_.ptr<uint8_t>(r);
+      const uint8_t* raw = raw_.ptr<uint8_t>(r);
+      const uint8_t* peak = peak_.ptr<uint8_t>(r);
       const uint8_t* b = background_.ptr<uint8_t>(r);
       const uint8_t* known = ctx_.known_mask.ptr<uint8_t>(r);
       const cv::Vec3b* px = bgr.ptr<cv::Vec3b>(r);
@@ -90,8 +98,11 @@ class ClassicalSegmenter : public Segmenter {
           out[c] = static_cast<uint8_t>(Label::kInvalid);
           continue;
         }
-        const float gv = g[c], bv = b[c];
-        if (gv < ratio * bv || gv - bv < contrast) continue;
+        const float bv = b[c], pv = peak[c];
+        // The stroke nearby must be paint (ratio and contrast), and this cell must be on the
+        // paint side of the half-contrast level.
+        if (pv < ratio * bv || pv - bv < contrast) continue;
+        if (2.f * raw[c] < pv + bv || g[c] - bv < 0.5f * contrast) continue;
         const double nb = px[c][0] / wb_b;
         const double nrg = 0.5 * (px[c][1] / wb_g + px[c][2] / wb_r);
         out[c] = static_cast<uint8_t>(nb < yellow * nrg ? Label::kYellowPaint : Label::kWhitePaint);
@@ -138,7 +149,7 @@ class ClassicalSegmenter : public Segmenter {
   ClassicalSegmenterOptions o_;
   SegmenterContext ctx_;
   cv::Mat unknown_;
-  cv::Mat grey_, work_, small_, background_, small_bgr_, small_known_, occluder_, occluder_full_;
+  cv::Mat raw_, peak_, grey_, work_, small_, background_, small_bgr_, small_known_, occluder_, occluder_full_;
 };
 
 }  // namespace

@@ -58,6 +58,9 @@ struct ClassicalSegmenterOptions {
   double background_window_m = 0.8;
   // Noise smoothing before thresholding [m] (box filter).
   double smoothing_m = 0.05;
+  // Window of the local paint level [m]: about the widest stripe, so an edge cell sees the
+  // stripe's middle. Edges are placed at half contrast between paint and background.
+  double stroke_window_m = 0.2;
   // Yellow when the blue ratio to background falls this far below the red/green ratio.
   double max_yellow_blue_fraction = 0.82;
   // Occluders: cells whose colour is far from the ground's local colour and that form
