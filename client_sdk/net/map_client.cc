@@ -1,0 +1,66 @@
+#include "client_sdk/net/map_client.h"
+
+#include <grpcpp/grpcpp.h>
+
+namespace lessmap::net {
+namespace {
+
+absl::Status FromGrpc(const grpc::Status& s) {
+  if (s.ok()) return absl::OkStatus();
+  return absl::Status(static_cast<absl::StatusCode>(s.error_code()), s.error_message());
+}
+
+void Prepare(grpc::ClientContext* ctx, const std::string& token, std::chrono::milliseconds d) {
+  if (!token.empty()) ctx->AddMetadata("authorization", "Bearer " + token);
+  ctx->set_deadline(std::chrono::system_clock::now() + d);
+}
+
+}  // namespace
+
+MapClient::MapClient(MapClientOptions options) : options_(std::move(options)) {
+  grpc::ChannelArguments args;
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
+  args.SetMaxReceiveMessageSize(options_.max_message_bytes);
+  args.SetMaxSendMessageSize(options_.max_message_bytes);
+  channel_ = grpc::CreateCustomChannel(options_.address, grpc::InsecureChannelCredentials(), args);
+  stub_ = v1::MapService::NewStub(channel_);
+}
+
+absl::StatusOr<v1::GetTilesResponse> MapClient::GetTiles(const v1::GetTilesRequest& request,
+                                                         std::chrono::milliseconds deadline) const {
+  grpc::ClientContext ctx;
+  Prepare(&ctx, options_.token, deadline);
+  v1::GetTilesResponse response;
+  absl::Status st = FromGrpc(stub_->GetTiles(&ctx, request, &response));
+  if (!st.ok()) return st;
+  return response;
+}
+
+absl::StatusOr<v1::UploadKeyframesResponse> MapClient::UploadKeyframes(
+    const v1::UploadKeyframesRequest& request, std::chrono::milliseconds deadline) const {
+  grpc::ClientContext ctx;
+  Prepare(&ctx, options_.token, deadline);
+  v1::UploadKeyframesResponse response;
+  absl::Status st = FromGrpc(stub_->UploadKeyframes(&ctx, request, &response));
+  if (!st.ok()) return st;
+  return response;
+}
+
+bool IsRetryable(const absl::Status& s) {
+  switch (s.code()) {
+    case absl::StatusCode::kUnavailable:
+    case absl::StatusCode::kDeadlineExceeded:
+    case absl::StatusCode::kResourceExhausted:
+    case absl::StatusCode::kAborted:
+    case absl::StatusCode::kInternal:
+    case absl::StatusCode::kUnknown:
+    case absl::StatusCode::kCancelled:
+      return true;
+    default:
+      return false;
+  }
+}
+
+}  // namespace lessmap::net
