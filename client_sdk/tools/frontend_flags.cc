@@ -13,6 +13,9 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
       ->check(CLI::IsMember({"classical", "labels", "dnn"}));
   cmd->add_option("--model", flags->model_path, "ONNX model for --segmenter dnn");
   cmd->add_option("--cell", flags->cell_m, "bird's-eye cell size [m]")->check(CLI::Range(0.005, 0.2));
+  cmd->add_option("--min-confidence", flags->min_confidence,
+                  "eq. (4) confidence below which a bird's-eye cell is unknown")
+      ->check(CLI::Range(0.0, 1.0));
 }
 
 absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags) {
@@ -27,6 +30,7 @@ absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlag
   if (!segmenter.ok()) return segmenter.status();
   FrontEndOptions options;
   options.grid.cell_m = flags.cell_m;
+  if (flags.min_confidence >= 0.0) options.stitch.min_confidence = flags.min_confidence;
   return FrontEnd::Create(dataset.rig(), options, std::move(*segmenter));
 }
 

@@ -15,9 +15,10 @@ struct FrontEndFlags {
   std::string segmenter = "classical";
   std::string model_path;  // ONNX model for --segmenter dnn
   double cell_m = 0.025;
+  double min_confidence = -1.0;  // < 0: the front end's default
 };
 
-// Adds --segmenter, --model and --cell to `cmd`.
+// Adds --segmenter, --model, --cell and --min-confidence to `cmd`.
 void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 
 // Builds the front end for the data set's calibration.

@@ -33,6 +33,7 @@ FrontEndEvaluator::FrontEndEvaluator(const GroundTruth& gt, const BevStitcher& s
                                      const FrontEndEvalOptions& options)
     : gt_(gt), stitcher_(stitcher), stitch_(stitch), o_(options),
       edge_index_(gt.edges, std::max(options.precision_tolerance_m, options.recall_tolerance_m)) {
+  if (o_.min_visible_confidence < 0.0) o_.min_visible_confidence = stitch.min_confidence;
   for (const CameraInfo& c : rig.cameras) camera_positions_.push_back(c.body_from_camera.translation());
   for (const auto& occ : gt.occluders) {
     Eigen::AlignedBox2d box;

@@ -30,7 +30,8 @@ struct FrontEndEvalOptions {
   double recall_radius_m = 6.0;
   double max_normal_angle_rad = 0.5236;  // 30 deg
   double sample_step_m = 0.02;
-  double min_visible_confidence = 0.3;
+  // Visible = some camera's confidence at least this; < 0: the stitcher's min_confidence.
+  double min_visible_confidence = -1.0;
 };
 
 struct FrontEndScore {

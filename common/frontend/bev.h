@@ -65,8 +65,10 @@ class BevGrid {
 };
 
 struct StitchOptions {
-  // Cells whose best camera confidence is below this are unknown.
-  double min_confidence = 0.3;
+  // Cells whose best camera confidence is below this are unknown. 0.5 = the resolution `a`
+  // of eq. (4) (20 px/m by default): beyond it, 0.5 deg of calibration error and body wobble
+  // move the ground by more than the few centimetres registration wants.
+  double min_confidence = 0.5;
   // The vehicle's own footprint in B [m] (no camera sees the ground under the car).
   double footprint_x_min_m = -1.1, footprint_x_max_m = 3.8;
   double footprint_y_half_m = 1.0;
