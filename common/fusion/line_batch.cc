@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "common/fusion/log_odds.h"
+#include "common/registration/point_to_line.h"
 
 namespace lessmap {
 namespace {
@@ -147,21 +148,10 @@ std::vector<LineBatch> KeyframeBatcher::batches() const {
 }
 
 std::vector<ContourPoint> KeyframeBatcher::SamplePoints(double spacing_m) const {
-  std::vector<ContourPoint> out;
-  for (size_t i = 0; i < batches_.size(); ++i) {
-    const LineFeature& l = batches_[i].out.fused;
-    const int n = std::max(2, static_cast<int>(std::ceil(l.Length() / spacing_m)) + 1);
-    for (int k = 0; k < n; ++k) {
-      ContourPoint p;
-      p.position = l.p0 + (l.p1 - l.p0) * (static_cast<double>(k) / (n - 1));
-      p.normal = l.normal;
-      p.contour_id = static_cast<int32_t>(i);
-      p.line_id = static_cast<int32_t>(i);
-      p.confidence = l.confidence;
-      out.push_back(p);
-    }
-  }
-  return out;
+  std::vector<LineFeature> lines;
+  lines.reserve(batches_.size());
+  for (const Batch& b : batches_) lines.push_back(b.out.fused);
+  return PointsAlongLines(lines, spacing_m);
 }
 
 }  // namespace lessmap

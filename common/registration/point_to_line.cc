@@ -366,4 +366,22 @@ RegistrationResult Register(const std::vector<ContourPoint>& source_points,
   return result;
 }
 
+std::vector<ContourPoint> PointsAlongLines(const std::vector<LineFeature>& lines, double spacing_m) {
+  std::vector<ContourPoint> out;
+  for (size_t i = 0; i < lines.size(); ++i) {
+    const LineFeature& l = lines[i];
+    const int n = std::max(2, static_cast<int>(std::ceil(l.Length() / spacing_m)) + 1);
+    for (int k = 0; k < n; ++k) {
+      ContourPoint p;
+      p.position = l.p0 + (l.p1 - l.p0) * (static_cast<double>(k) / (n - 1));
+      p.normal = l.normal;
+      p.contour_id = static_cast<int32_t>(i);
+      p.line_id = static_cast<int32_t>(i);
+      p.confidence = l.confidence;
+      out.push_back(p);
+    }
+  }
+  return out;
+}
+
 }  // namespace lessmap

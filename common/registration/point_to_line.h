@@ -119,6 +119,11 @@ class RegistrationTarget {
   std::shared_ptr<const Impl> impl_;
 };
 
+// Contour-like points every `spacing_m` along each line (both endpoints included), with the
+// line's normal and confidence and contour_id = line_id = the line's index: turns fused lines
+// (keyframes, uploads) into a registration source.
+std::vector<ContourPoint> PointsAlongLines(const std::vector<LineFeature>& lines, double spacing_m);
+
 // Registers `source_points` (source frame) onto `target` starting at `initial`.
 // `prior` may be null. Never throws; failure shows as converged == false.
 RegistrationResult Register(const std::vector<ContourPoint>& source_points,

@@ -18,25 +18,15 @@ KeyframeRegistration RegisterKeyframeToMap(const MapKeyframe& kf,
       static_cast<int>(map_lines.size()) < options.registration_min_map_lines) {
     return out;
   }
-  // Source points: samples along the keyframe's lines, keyframe frame K.
-  std::vector<ContourPoint> points;
+  // Source points: samples along the keyframe's lines, keyframe frame K, with the batches'
+  // confidence.
   std::vector<LineFeature> kf_lines;
-  for (size_t i = 0; i < kf.lines.size(); ++i) {
-    const LineFeature& l = kf.lines[i].line;
-    LineFeature f = l;
-    f.confidence = static_cast<float>(ProbabilityFromLogOdds(kf.lines[i].log_odds));
+  for (const KeyframeLine& kl : kf.lines) {
+    LineFeature f = kl.line;
+    f.confidence = static_cast<float>(ProbabilityFromLogOdds(kl.log_odds));
     kf_lines.push_back(f);
-    const int n = std::max(2, static_cast<int>(l.Length() / options.registration_point_spacing_m) + 1);
-    for (int k = 0; k < n; ++k) {
-      ContourPoint p;
-      p.position = l.p0 + (l.p1 - l.p0) * (static_cast<double>(k) / (n - 1));
-      p.normal = l.normal;
-      p.contour_id = static_cast<int32_t>(i);
-      p.line_id = static_cast<int32_t>(i);
-      p.confidence = f.confidence;
-      points.push_back(p);
-    }
   }
+  const std::vector<ContourPoint> points = PointsAlongLines(kf_lines, options.registration_point_spacing_m);
   const RegistrationTarget target = RegistrationTarget::FromLines(map_lines);
   RegistrationPrior prior;
   prior.target_from_source = kf.world_from_keyframe;

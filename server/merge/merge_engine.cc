@@ -4,6 +4,7 @@
 #include <cmath>
 #include <set>
 
+#include "common/fusion/line_batch.h"
 #include "common/fusion/log_odds.h"
 #include "common/map/tile_codec.h"
 #include "common/util/status_macros.h"
@@ -34,25 +35,14 @@ bool ClipToBox(Eigen::Vector2d* p0, Eigen::Vector2d* p1, const Eigen::Vector2d& 
   return true;
 }
 
-// Confidence-weighted fusion of an observation `u` into map line `m` (same marking edge):
-// direction and offset are the weighted means, the extent covers both.
+// Confidence-weighted fusion of an observation `u` into map line `m` (same marking edge), by
+// the batching's FuseLines, clipped to the tile's box.
 void FuseGeometry(MapLine* m, const MapLine& u, double wm, double wu, const Eigen::Vector2d& lo,
                   const Eigen::Vector2d& hi) {
-  const Eigen::Vector2d dm = (m->p1 - m->p0).normalized();
-  Eigen::Vector2d du = (u.p1 - u.p0).normalized();
-  if (dm.dot(du) < 0) du = -du;
-  const Eigen::Vector2d d = (wm * dm + wu * du).normalized();
-  const Eigen::Vector2d c = (wm * m->Midpoint() + wu * u.Midpoint()) / (wm + wu);
-  double tmin = 1e300, tmax = -1e300;
-  for (const Eigen::Vector2d& p : {m->p0, m->p1, u.p0, u.p1}) {
-    const double t = d.dot(p - c);
-    tmin = std::min(tmin, t);
-    tmax = std::max(tmax, t);
-  }
-  Eigen::Vector2d p0 = c + tmin * d, p1 = c + tmax * d;
+  const LineFeature fused = FuseLines(ToLineFeature(*m), wm, ToLineFeature(u), wu);
+  Eigen::Vector2d p0 = fused.p0, p1 = fused.p1;
   if (!ClipToBox(&p0, &p1, lo, hi)) return;  // keep the old geometry
-  const Eigen::Vector2d left(-d.y(), d.x());
-  m->normal = left.dot(m->normal) >= 0 ? left : Eigen::Vector2d(-left);
+  m->normal = fused.normal;
   m->p0 = p0;
   m->p1 = p1;
 }
