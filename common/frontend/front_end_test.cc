@@ -86,7 +86,11 @@ std::vector<cv::Mat>* FrontEndTest::images_ = nullptr;
 std::vector<cv::Mat>* FrontEndTest::labels_ = nullptr;
 
 TEST_F(FrontEndTest, ClassicalSegmenterFindsStripeEdgesFromPixels) {
-  auto fe = FrontEnd::Create(*rig_, {}, CreateClassicalSegmenter({}));
+  // Known cells down to confidence 0.3 so the side cameras' view reaches y = 4 m, where the
+  // checks below look for both edges of a slot line over more than 1 m.
+  FrontEndOptions options;
+  options.stitch.min_confidence = 0.3;
+  auto fe = FrontEnd::Create(*rig_, options, CreateClassicalSegmenter({}));
   ASSERT_TRUE(fe.ok()) << fe.status();
   auto f = fe->Process(*images_, 42);
   ASSERT_TRUE(f.ok()) << f.status();
