@@ -61,6 +61,7 @@ absl::Status ServerMapSource::Fetch(const Eigen::Vector2d& center, double radius
   stats_.known_sent += static_cast<int64_t>(known.size());
   if (!resp.ok()) {
     ++stats_.failures;
+    stats_.last_error = resp.status().ToString();
     reachable_ = false;
     return resp.status();
   }

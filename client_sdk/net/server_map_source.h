@@ -56,6 +56,7 @@ struct FetchStats {
   int64_t bytes_received = 0;  // tile codec bytes
   int64_t known_sent = 0;      // tile versions sent with requests
   int64_t site_version = -1;   // as of the last answer
+  std::string last_error;      // of the latest failed request
 };
 
 class ServerMapSource final : public MapSource {

@@ -72,7 +72,7 @@ class ServerProcess {
     std::filesystem::remove(port_file);
     pid_ = fork();
     if (pid_ == 0) {
-      std::vector<std::string> args = {BinDir() + "/lessmap-server", "--listen", "127.0.0.1:0",
+      std::vector<std::string> args = {BinDir() + "/lessmap-server", "--listen", listen_,
                                        "--db", db_, "--port-file", port_file};
       args.insert(args.end(), extra_.begin(), extra_.end());
       std::vector<char*> argv;
@@ -108,6 +108,8 @@ class ServerProcess {
     port_ = 0;
   }
   void Kill() { Stop(SIGKILL); }
+  // Listen on a fixed HOST:PORT instead of any free port (restarts at the same address).
+  void set_listen(std::string host_port) { listen_ = std::move(host_port); }
 
   std::shared_ptr<grpc::Channel> channel() const { return channel_; }
   std::unique_ptr<v1::MapService::Stub> Map() const { return v1::MapService::NewStub(channel_); }
@@ -119,6 +121,7 @@ class ServerProcess {
  private:
   std::string db_;
   std::vector<std::string> extra_;
+  std::string listen_ = "127.0.0.1:0";
   pid_t pid_ = -1;
   int port_ = 0;
   std::shared_ptr<grpc::Channel> channel_;
