@@ -34,7 +34,7 @@ include(GoogleTest)
 
 add_subdirectory(common)
 add_subdirectory(tests/sim)
-foreach(dir proto server client_sdk tests/bench tests/integration tests/fleet)
+foreach(dir proto server client_sdk tests/bench tests/integration tests/fleet tests/install)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
