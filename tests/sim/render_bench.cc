@@ -79,6 +79,7 @@ void BM_RenderFrame(benchmark::State& state) {
   }
   std::sort(ms.begin(), ms.end());
   state.counters["median_ms"] = ms[ms.size() / 2];
+  state.counters["min_ms"] = ms.front();  // the least disturbed by other load
   state.counters["p90_ms"] = ms[ms.size() * 9 / 10];
   state.counters["frames"] = static_cast<double>(ms.size());
   state.SetLabel(opt.preset);
