@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "client_sdk/mapping/pose_graph.h"
+#include "common/registration/alignment_search.h"
 
 namespace lessmap {
 
@@ -51,53 +52,18 @@ RegistrationResult Localizer::RegisterToMap(const FrameFeatures& frame, const SE
 }
 
 std::optional<SE2> Localizer::SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const {
-  if (frame.points.empty() || target_.empty()) return std::nullopt;
-  // Score a subsample of points: fraction associating within 8 cm with an agreeing normal.
-  std::vector<const ContourPoint*> sample;
-  const size_t stride = std::max<size_t>(1, frame.points.size() / options_.init_score_points);
-  for (size_t i = 0; i < frame.points.size(); i += stride) sample.push_back(&frame.points[i]);
-  const double min_cos = std::cos(options_.registration.max_normal_angle_rad);
-  struct Candidate {
-    double score;
-    SE2 pose;
-  };
-  std::vector<Candidate> best;
-  const int nr = static_cast<int>(std::round(options_.init_radius_m / options_.init_step_m));
-  const int ny = static_cast<int>(std::round(options_.init_yaw_range_rad / options_.init_yaw_step_rad));
-  for (int iy = -ny; iy <= ny; ++iy) {
-    const double yaw = hint.yaw() + iy * options_.init_yaw_step_rad;
-    const SE2 rot(0.0, 0.0, yaw);
-    std::vector<Eigen::Vector2d> rp(sample.size()), rn(sample.size());
-    for (size_t k = 0; k < sample.size(); ++k) {
-      rp[k] = rot * sample[k]->position;
-      rn[k] = rot.Rotate(sample[k]->normal);
-    }
-    for (int ix = -nr; ix <= nr; ++ix)
-      for (int jy = -nr; jy <= nr; ++jy) {
-        const Eigen::Vector2d t = hint.translation() + options_.init_step_m * Eigen::Vector2d(ix, jy);
-        if ((t - hint.translation()).norm() > options_.init_radius_m + 1e-9) continue;
-        int hits = 0;
-        for (size_t k = 0; k < sample.size(); ++k)
-          hits += target_.Associate(rp[k] + t, rn[k], 0.5 * options_.init_step_m + 0.05, min_cos) >= 0;
-        best.push_back({static_cast<double>(hits) / sample.size(), SE2(t, yaw)});
-      }
-  }
-  std::sort(best.begin(), best.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
-  if (static_cast<int>(best.size()) > options_.init_refine) best.resize(options_.init_refine);
-  std::optional<SE2> found;
-  double found_overlap = options_.init_min_overlap;
-  RegistrationOptions wide = options_.registration;
-  wide.initial_gate_m = std::max(wide.initial_gate_m, options_.init_step_m);
-  for (const Candidate& c : best) {
-    RegistrationResult r = Register(frame.points, target_, c.pose, wide, nullptr);
-    if (!r.converged) continue;
-    const double ov = overlap_index_->Ratio(TransformLines(frame.lines, r.target_from_source));
-    if (ov > found_overlap) {
-      found_overlap = ov;
-      found = r.target_from_source;
-    }
-  }
-  return found;
+  AlignmentSearchOptions search;
+  search.radius_m = options_.init_radius_m;
+  search.step_m = options_.init_step_m;
+  search.yaw_range_rad = options_.init_yaw_range_rad;
+  search.yaw_step_rad = options_.init_yaw_step_rad;
+  search.score_points = options_.init_score_points;
+  search.refine = options_.init_refine;
+  search.min_overlap = options_.init_min_overlap;
+  const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint, search,
+                                     options_.registration);
+  if (!found) return std::nullopt;
+  return found->registration.target_from_source;
 }
 
 void Localizer::SolveWindow() {

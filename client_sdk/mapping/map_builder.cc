@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "client_sdk/mapping/global_map.h"
 #include "common/fusion/log_odds.h"
+#include "common/registration/alignment_search.h"
 #include "common/registration/overlap.h"
 
 namespace lessmap {
@@ -94,29 +96,36 @@ void MapBuilder::DetectLoops(int index) {
     ++stats_.loop_candidates;
     const Keyframe& c = keyframes_[j];
     const RegistrationTarget target = RegistrationTarget::FromLines(c.fused);
+    const OverlapIndex overlap_index(c.fused);
     const SE2 initial = c.world_pose.inverse() * cur.world_pose;
-    const RegistrationResult r = Register(cur.data.points, target, initial, options_.loop_registration);
     LoopClosureRecord rec;
     rec.from_keyframe = j;
     rec.to_keyframe = index;
-    if (!r.converged || r.degenerate) {
+    // The drift since the candidate bounds how far off the initial guess can be: search a
+    // window that grows with the route driven in between.
+    const double separation = cur.route_m - c.route_m;
+    AlignmentSearchOptions search = options_.loop_search;
+    search.radius_m = std::min(options_.loop_max_correction_m,
+                               options_.loop_search_radius_per_m * separation + search.step_m);
+    search.yaw_range_rad = std::min(options_.loop_max_correction_rad,
+                                    options_.loop_search_yaw_per_m * separation + search.yaw_step_rad);
+    search.min_overlap = options_.loop_min_overlap;
+    const auto found = SearchAlignment(cur.data.points, cur.fused, target, overlap_index, initial, search,
+                                       options_.loop_registration);
+    if (!found || found->registration.degenerate) {
       loops_.push_back(rec);
       continue;
     }
-    const SE2 correction = initial.inverse() * r.target_from_source;
-    // Overlap ratio, eq. (7)-(8): how much of this keyframe merges into the candidate.
-    rec.overlap = OverlapRatio(TransformLines(cur.fused, r.target_from_source), c.fused,
-                               options_.local_mapping.association);
-    rec.accepted = rec.overlap >= options_.loop_min_overlap &&
-                   correction.translation().norm() <= options_.loop_max_correction_m &&
-                   std::abs(correction.yaw()) <= options_.loop_max_correction_rad;
+    const RegistrationResult& r = found->registration;
+    rec.overlap = found->overlap;  // eq. (7)-(8): how much of this keyframe merges into the candidate
+    rec.accepted = true;
     loops_.push_back(rec);
-    if (!rec.accepted) continue;
     Eigen::Matrix3d cov = r.covariance;
     cov += Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.002 * 0.002).asDiagonal();
     graph_.AddLoop(j, index, r.target_from_source, cov);
     ++stats_.loops_accepted;
     added = true;
+    break;  // one loop per keyframe is enough to pull the graph
   }
   if (added) UpdateWorldPoses();
 }
@@ -167,29 +176,15 @@ std::vector<MapKeyframe> MapBuilder::Keyframes() const {
 }
 
 std::vector<MapLine> MapBuilder::GlobalMap() const {
-  // The same batch logic as local mapping, in W: each keyframe batch is one weighted vote.
-  KeyframeBatcher global(options_.local_mapping.association);
-  for (const Keyframe& kf : keyframes_) {
-    if (!kf.closed) continue;
-    for (const LineBatch& b : kf.data.batches) {
-      LineFeature w = b.fused;
-      w.p0 = kf.world_pose * w.p0;
-      w.p1 = kf.world_pose * w.p1;
-      w.normal = kf.world_pose.Rotate(w.normal);
-      global.AddWeighted(w, b.log_odds, b.observations);
-    }
-  }
-  std::vector<MapLine> out;
-  uint64_t id = 1;
-  for (const LineBatch& b : global.batches()) {
-    if (b.log_odds < options_.min_map_log_odds || b.observations < options_.min_map_observations ||
-        b.fused.Length() < options_.min_map_line_length_m)
-      continue;
-    MapLine m = FromLineFeature(b.fused, id++, b.log_odds, b.observations);
-    m.tentative = false;
-    out.push_back(m);
-  }
-  return out;
+  std::vector<PlacedKeyframe> placed;
+  for (const Keyframe& kf : keyframes_)
+    if (kf.closed) placed.push_back({kf.world_pose, &kf.data.batches});
+  GlobalMapOptions g;
+  g.association = options_.local_mapping.association;
+  g.min_log_odds = options_.min_map_log_odds;
+  g.min_observations = options_.min_map_observations;
+  g.min_line_length_m = options_.min_map_line_length_m;
+  return AssembleGlobalMap(placed, g);
 }
 
 }  // namespace lessmap

@@ -20,6 +20,7 @@
 #include "client_sdk/mapping/local_mapper.h"
 #include "client_sdk/mapping/pose_graph.h"
 #include "client_sdk/odometry/odometry.h"
+#include "common/registration/alignment_search.h"
 #include "common/geometry/features.h"
 #include "common/io/tum.h"
 #include "common/map/keyframe.h"
@@ -31,12 +32,17 @@ struct MapBuilderOptions {
   OdometryOptions odometry;
   LocalMapperOptions local_mapping;
   // Loop closure.
-  double loop_search_radius_m = 6.0;
+  double loop_search_radius_m = 8.0;
   double loop_min_route_separation_m = 25.0;
   int loop_max_candidates = 3;
   double loop_min_overlap = 0.55;
-  double loop_max_correction_m = 2.0;
-  double loop_max_correction_rad = 0.2;
+  // Search window around the drifted guess: grows with the route between the keyframes,
+  // capped by the largest correction a loop may make.
+  double loop_search_radius_per_m = 0.02;
+  double loop_search_yaw_per_m = 0.002;
+  double loop_max_correction_m = 4.0;
+  double loop_max_correction_rad = 0.3;
+  AlignmentSearchOptions loop_search;
   RegistrationOptions loop_registration;  // defaults widened in the constructor
   // Pose graph.
   PoseGraphOptions graph;

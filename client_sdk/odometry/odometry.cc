@@ -77,12 +77,32 @@ OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
       out.registered = true;
     }
   }
-  const SE2 pose = ref_pose_ * ref_from_body;
+  SE2 pose = ref_pose_ * ref_from_body;
+  // Heading from the gyro (bias from standstills) instead of the registration: a small
+  // camera calibration error biases registered yaw consistently, the gyro's error is noise.
+  if (options_.yaw_from_gyro && out.registered) pose = SE2(pose.translation(), predicted.yaw());
 
-  // Gyro bias: the registered yaw increment vs the gyro's, as a measurement of the bias.
   const double dt = static_cast<double>(frame.timestamp_ns - last_ns_) * 1e-9;
   bias_var_ += options_.gyro_bias_walk_radps * options_.gyro_bias_walk_radps * dt;
-  if (out.registered && !out.degenerate && dt > 1e-3) {
+  // Standstill (every wheel reads zero over the interval): the gyro's mean is its bias, a
+  // measurement free of any camera calibration error.
+  bool standstill = !wheel_.empty() && dt > 1e-3;
+  for (auto it = wheel_.rbegin(); standstill && it != wheel_.rend() && it->timestamp_ns >= last_ns_; ++it)
+    for (double v : it->speed_mps) standstill = standstill && v == 0.0;
+  if (standstill) {
+    double sum = 0.0;
+    int n = 0;
+    for (auto it = imu_.rbegin(); it != imu_.rend() && it->timestamp_ns >= last_ns_; ++it, ++n)
+      sum += it->gyro_radps.z();
+    if (n > 0) {
+      const double r_var = std::pow(options_.noise.gyro_noise_density, 2) / dt;
+      const double k = bias_var_ / (bias_var_ + r_var);
+      bias_ += k * (sum / n - bias_);
+      bias_var_ *= (1.0 - k);
+    }
+  }
+  // While moving: the registered yaw increment vs the gyro's, as a measurement of the bias.
+  if (options_.bias_from_registration && !standstill && out.registered && !out.degenerate && dt > 1e-3) {
     const double yaw_reg = NormalizeAngle(pose.yaw() - last_pose_.yaw());
     const double yaw_gyro = pre.delta.yaw();
     const double z = (yaw_gyro - yaw_reg) / dt;  // observed bias error

@@ -33,6 +33,8 @@ struct OdometryOptions {
   // Gyro bias filter: initial sigma and random walk per second.
   double gyro_bias_sigma_radps = 0.005;
   double gyro_bias_walk_radps = 2e-4;
+  bool bias_from_registration = true;
+  bool yaw_from_gyro = false;
 };
 
 struct OdometryResult {

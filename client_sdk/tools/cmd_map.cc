@@ -25,6 +25,7 @@ struct MapArgs {
   std::string site = "site";
   double tile_size_m = kDefaultTileSizeM;
   int max_frames = 0;
+  std::string odometry_yaw = "registration";
   FrontEndFlags fe;
 };
 
@@ -37,7 +38,10 @@ absl::Status RunMap(const MapArgs& a) {
   auto fe = MakeFrontEnd(*ds, a.fe);
   if (!fe.ok()) return fe.status();
 
-  MapBuilder builder;
+  MapBuilderOptions options;
+  options.odometry.yaw_from_gyro = a.odometry_yaw == "gyro";
+  options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro;
+  MapBuilder builder(options);
   size_t imu_i = 0, wheel_i = 0;
   const auto& imu = ds->imu();
   const auto& wheel = ds->wheel();
@@ -139,6 +143,10 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_option("--site", args->site, "Site name stored in the map file");
   cmd->add_option("--tile-size", args->tile_size_m, "Tile size in metres")->check(CLI::Range(4.0, 1024.0));
   cmd->add_option("--max-frames", args->max_frames, "Only the first N frames (0 = all)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--odometry-yaw", args->odometry_yaw,
+                  "Heading source of odometry: registration (bias of the gyro learned from it) or "
+                  "gyro (bias from standstills)")
+      ->check(CLI::IsMember({"registration", "gyro"}));
   AddFrontEndFlags(cmd, &args->fe);
   cmd->callback([args] {
     const absl::Status st = RunMap(*args);

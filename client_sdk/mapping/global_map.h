@@ -1,0 +1,57 @@
+// Global-map assembly (DESIGN.md section 8-10, paper III-E/F): keyframe batches, moved into
+// the world frame by their keyframe poses, merge with the same batch logic as local mapping
+// (each keyframe batch is one weighted vote, eq. (6)); batches that pass the confidence and
+// length filters become published map lines. Shared by the first-visit MapBuilder (optimized
+// keyframe poses) and by map building from known poses (KnownPoseMapper: the ground-truth
+// "protocol" map of the evaluation, or poses already in the map frame).
+//
+// Frames: world W; keyframe batches in their keyframe frame K. Thread safety: none needed
+// (free function); KnownPoseMapper is not thread safe.
+#pragma once
+
+#include <vector>
+
+#include "client_sdk/mapping/local_mapper.h"
+#include "common/fusion/line_association.h"
+#include "common/fusion/line_batch.h"
+#include "common/geometry/se2.h"
+#include "common/map/map_line.h"
+
+namespace lessmap {
+
+struct GlobalMapOptions {
+  AssociationOptions association;
+  // Lines kept when their log-odds and observations pass these.
+  double min_log_odds = 3.0;
+  int min_observations = 3;
+  double min_line_length_m = 0.15;
+};
+
+// One keyframe's batches and its pose in W. `batches` is not owned.
+struct PlacedKeyframe {
+  SE2 world_from_keyframe;
+  const std::vector<LineBatch>* batches = nullptr;
+};
+
+// Merged map lines in W, ids 1..n, published (tentative = false).
+std::vector<MapLine> AssembleGlobalMap(const std::vector<PlacedKeyframe>& keyframes,
+                                       const GlobalMapOptions& options = {});
+
+// Frames with known world poses -> keyframes (LocalMapper) -> global map. No odometry, no
+// loop closure: the poses are taken as true.
+class KnownPoseMapper {
+ public:
+  explicit KnownPoseMapper(LocalMapperOptions local = {}, GlobalMapOptions global = {})
+      : mapper_(local), global_(global) {}
+  void AddFrame(const FrameFeatures& frame, const SE2& world_from_body);
+  // Closes the open keyframe and assembles the map; the mapper can take more frames after.
+  std::vector<MapLine> Finish();
+  size_t num_keyframes() const { return keyframes_.size(); }
+
+ private:
+  LocalMapper mapper_;
+  GlobalMapOptions global_;
+  std::vector<LocalKeyframe> keyframes_;
+};
+
+}  // namespace lessmap

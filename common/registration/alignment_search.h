@@ -1,0 +1,45 @@
+// Global alignment search: when the initial guess may be metres and degrees off (a coarse
+// localization hint, a loop closure after drift), registration alone does not converge.
+// A grid over position and yaw around the hint is scored cheaply (the fraction of a point
+// subsample that associates with an agreeing normal), the best candidates are refined by the
+// registration engine, and the refined pose with the highest overlap ratio (eq. (7)-(8))
+// wins. Used by localization start-up and loop closure.
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "common/geometry/features.h"
+#include "common/geometry/se2.h"
+#include "common/registration/overlap.h"
+#include "common/registration/point_to_line.h"
+
+namespace lessmap {
+
+struct AlignmentSearchOptions {
+  double radius_m = 4.0;
+  double step_m = 0.4;
+  double yaw_range_rad = 0.25;
+  double yaw_step_rad = 0.025;
+  int score_points = 250;
+  int refine = 8;
+  double min_overlap = 0.6;
+};
+
+struct AlignmentSearchResult {
+  RegistrationResult registration;
+  double overlap = 0.0;
+  double score = 0.0;  // coarse score of the winning candidate
+};
+
+// `source_points`/`source_lines` in the source frame; `target` and `overlap_index` hold the
+// same target lines. Returns nullopt when no refined candidate reaches `min_overlap`.
+std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPoint>& source_points,
+                                                     const std::vector<LineFeature>& source_lines,
+                                                     const RegistrationTarget& target,
+                                                     const OverlapIndex& overlap_index,
+                                                     const SE2& hint_target_from_source,
+                                                     const AlignmentSearchOptions& options,
+                                                     const RegistrationOptions& registration);
+
+}  // namespace lessmap
