@@ -33,8 +33,12 @@ struct OdometryOptions {
   // Gyro bias filter: initial sigma and random walk per second.
   double gyro_bias_sigma_radps = 0.005;
   double gyro_bias_walk_radps = 2e-4;
-  bool bias_from_registration = true;
-  bool yaw_from_gyro = false;
+  // Heading source. A small camera calibration error (the simulator's default 0.5 deg) biases
+  // registered yaw by ~0.07 deg per metre; the gyro with its bias learned at standstills drifts
+  // less (320 m route: odometry ATE 0.84 % vs 1.29 % of length). Registration still gives the
+  // translation.
+  bool yaw_from_gyro = true;
+  bool bias_from_registration = false;  // learn the gyro bias from registered yaw while moving
 };
 
 struct OdometryResult {

@@ -25,7 +25,7 @@ struct MapArgs {
   std::string site = "site";
   double tile_size_m = kDefaultTileSizeM;
   int max_frames = 0;
-  std::string odometry_yaw = "registration";
+  std::string odometry_yaw = "gyro";
   FrontEndFlags fe;
 };
 
