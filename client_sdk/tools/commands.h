@@ -17,6 +17,8 @@ void RegisterMapCommand(CLI::App& app);
 // Attaches `eval traj` and `eval map` to the `eval` parent (cmd_eval_mapping.cc).
 void RegisterEvalMappingCommands(CLI::App* eval);
 
+void RegisterLocalizationCommands(CLI::App& app);  // `gtmap` and `localize` (cmd_localize.cc)
+
 // Exit code a subcommand callback reports through CLI::RuntimeError.
 inline constexpr int kExitFailure = 1;
 

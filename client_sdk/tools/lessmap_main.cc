@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   lessmap::tools::RegisterExtractCommand(app);
   lessmap::tools::RegisterMapCommand(app);
+  lessmap::tools::RegisterLocalizationCommands(app);
   lessmap::tools::RegisterEvalMappingCommands(lessmap::tools::RegisterEvalCommand(app));
   try {
     app.parse(argc, argv);

@@ -26,3 +26,7 @@ if(TARGET server_load_bench AND TARGET lessmap_server)
   target_link_libraries(server_load_bench PRIVATE lessmap::server)
   add_dependencies(server_load_bench lessmap-server)
 endif()
+# The localization bench runs the SDK's localizer and the known-pose map builder.
+if(TARGET localization_bench)
+  target_link_libraries(localization_bench PRIVATE lessmap::sdk)
+endif()
