@@ -73,19 +73,8 @@ absl::Status RunGtMap(const GtMapArgs& a) {
   std::fprintf(stderr, "\n");
   const std::vector<MapLine> lines = mapper.Finish();
 
-  MapFile map;
-  map.site = a.site;
-  map.tile_size_m = a.tile_size_m;
   size_t tile_bytes = 0;
-  for (auto& [key, tile_lines] : AssignToTiles(lines, a.site, 0, a.tile_size_m)) {
-    Tile tile;
-    tile.key = key;
-    tile.size_m = a.tile_size_m;
-    tile.version = 1;
-    tile.lines = tile_lines;
-    tile_bytes += EncodeTile(tile).size();
-    map.tiles.push_back(std::move(tile));
-  }
+  const MapFile map = MapFileFromLines(lines, a.site, 0, a.tile_size_m, 1, &tile_bytes);
   if (absl::Status st = WriteMapFile(map, a.out); !st.ok()) return st;
   std::printf("gtmap (ground-truth poses): %zu frames, %zu keyframes, %zu lines in %zu tiles, %zu tile bytes\n",
               n, mapper.num_keyframes(), lines.size(), map.tiles.size(), tile_bytes);

@@ -66,19 +66,8 @@ absl::Status RunMap(const MapArgs& a) {
   std::fprintf(stderr, "\n");
 
   const std::vector<MapLine> lines = builder.GlobalMap();
-  MapFile map;
-  map.site = a.site;
-  map.tile_size_m = a.tile_size_m;
   size_t tile_bytes = 0;
-  for (auto& [key, tile_lines] : AssignToTiles(lines, a.site, 0, a.tile_size_m)) {
-    Tile tile;
-    tile.key = key;
-    tile.size_m = a.tile_size_m;
-    tile.version = 1;
-    tile.lines = tile_lines;
-    tile_bytes += EncodeTile(tile).size();
-    map.tiles.push_back(std::move(tile));
-  }
+  const MapFile map = MapFileFromLines(lines, a.site, 0, a.tile_size_m, 1, &tile_bytes);
   const std::filesystem::path out(a.out);
   absl::Status st = WriteMapFile(map, (out / "map.lmap").string());
   if (!st.ok()) return st;

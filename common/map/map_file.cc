@@ -175,4 +175,23 @@ std::vector<GeoFeature> MapLinesToGeoFeatures(const std::vector<Tile>& tiles,
   return out;
 }
 
+MapFile MapFileFromLines(const std::vector<MapLine>& lines, const std::string& site, int32_t level,
+                         double tile_size_m, int64_t version, size_t* tile_bytes) {
+  MapFile map;
+  map.site = site;
+  map.tile_size_m = tile_size_m;
+  size_t bytes = 0;
+  for (auto& [key, tile_lines] : AssignToTiles(lines, site, level, tile_size_m)) {
+    Tile tile;
+    tile.key = key;
+    tile.size_m = tile_size_m;
+    tile.version = version;
+    tile.lines = tile_lines;
+    bytes += EncodeTile(tile).size();
+    map.tiles.push_back(std::move(tile));
+  }
+  if (tile_bytes) *tile_bytes = bytes;
+  return map;
+}
+
 }  // namespace lessmap

@@ -23,6 +23,12 @@ struct MapFile {
   std::vector<Tile> tiles;  // keys must carry `site`
 };
 
+// Tiles a site's lines (long lines split at tile borders, each piece in the tile of its
+// midpoint) into a map file at `version`. `tile_bytes`, if given, receives the summed size of
+// the encoded tiles: the map size as served.
+MapFile MapFileFromLines(const std::vector<MapLine>& lines, const std::string& site, int32_t level,
+                         double tile_size_m, int64_t version = 1, size_t* tile_bytes = nullptr);
+
 std::string SerializeMapFile(const MapFile& map);
 absl::StatusOr<MapFile> ParseMapFile(std::string_view bytes);
 absl::Status WriteMapFile(const MapFile& map, const std::string& path);

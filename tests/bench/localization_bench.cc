@@ -161,18 +161,8 @@ int Main(int argc, char** argv) {
   KnownPoseMapper ours_mapper;
   for (size_t i = 0; i < map_pass->frames.size(); ++i) ours_mapper.AddFrame(map_pass->frames[i], map_pass->gt[i]);
   const std::vector<MapLine> lines = ours_mapper.Finish();
-  MapFile map;
-  map.site = "bench";
   size_t tile_bytes = 0;
-  for (auto& [key, tile_lines] : AssignToTiles(lines, map.site, 0, map.tile_size_m)) {
-    Tile tile;
-    tile.key = key;
-    tile.size_m = map.tile_size_m;
-    tile.version = 1;
-    tile.lines = tile_lines;
-    tile_bytes += EncodeTile(tile).size();
-    map.tiles.push_back(std::move(tile));
-  }
+  const MapFile map = MapFileFromLines(lines, "bench", 0, kDefaultTileSizeM, 1, &tile_bytes);
   // Through the file encoding, as `lessmap gtmap` + `lessmap localize` would see it.
   auto parsed = ParseMapFile(SerializeMapFile(map));
   if (!parsed.ok()) {
