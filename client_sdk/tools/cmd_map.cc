@@ -42,15 +42,12 @@ absl::Status RunMap(const MapArgs& a) {
   options.odometry.yaw_from_gyro = a.odometry_yaw == "gyro";
   options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro;
   MapBuilder builder(options);
-  size_t imu_i = 0, wheel_i = 0;
-  const auto& imu = ds->imu();
-  const auto& wheel = ds->wheel();
+  SensorCursor sensors(*ds);
   const size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
-    while (imu_i < imu.size() && imu[imu_i].timestamp_ns <= t) builder.AddImu(imu[imu_i++]);
-    while (wheel_i < wheel.size() && wheel[wheel_i].timestamp_ns <= t) builder.AddWheel(wheel[wheel_i++]);
+    sensors.FeedUntil(t, builder);
     auto images = LoadFrameImages(*ds, i);
     if (!images.ok()) return images.status();
     auto features = fe->Process(*images, t);
