@@ -23,12 +23,7 @@ class FileMapSource final : public MapSource {
         auto it = index_.find({0, ix, iy});
         if (it != index_.end()) tiles.push_back(it->second);
       }
-    MapView view;
-    view.signature = TileSetSignature(tiles);
-    for (const Tile* t : tiles)
-      for (const MapLine& l : t->lines)
-        if (!l.tentative) view.lines.push_back(l);
-    return view;
+    return MapViewFromTiles(tiles);
   }
 
   std::string Describe() const override {
@@ -50,6 +45,15 @@ uint64_t TileSetSignature(const std::vector<const Tile*>& tiles) {
     sig += h * 0xc4ceb9fe1a85ec53ULL;  // sum: independent of order
   }
   return sig ^ tiles.size();
+}
+
+MapView MapViewFromTiles(const std::vector<const Tile*>& tiles) {
+  MapView view;
+  view.signature = TileSetSignature(tiles);
+  for (const Tile* t : tiles)
+    for (const MapLine& l : t->lines)
+      if (!l.tentative) view.lines.push_back(l);
+  return view;
 }
 
 std::unique_ptr<MapSource> CreateFileMapSource(MapFile map) {

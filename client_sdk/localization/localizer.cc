@@ -52,16 +52,8 @@ RegistrationResult Localizer::RegisterToMap(const FrameFeatures& frame, const SE
 }
 
 std::optional<SE2> Localizer::SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const {
-  AlignmentSearchOptions search;
-  search.radius_m = options_.init_radius_m;
-  search.step_m = options_.init_step_m;
-  search.yaw_range_rad = options_.init_yaw_range_rad;
-  search.yaw_step_rad = options_.init_yaw_step_rad;
-  search.score_points = options_.init_score_points;
-  search.refine = options_.init_refine;
-  search.min_overlap = options_.init_min_overlap;
-  const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint, search,
-                                     options_.registration);
+  const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
+                                     options_.init_search, options_.registration);
   if (!found) return std::nullopt;
   return found->registration.target_from_source;
 }

@@ -18,6 +18,7 @@
 #include "client_sdk/localization/map_source.h"
 #include "client_sdk/odometry/odometry.h"
 #include "common/geometry/features.h"
+#include "common/registration/alignment_search.h"
 #include "common/registration/overlap.h"
 #include "common/registration/point_to_line.h"
 
@@ -43,13 +44,7 @@ struct LocalizerOptions {
   // Without a valid result for this far the status becomes LOST.
   double lost_after_m = 25.0;
   // Initialization search around the hint.
-  double init_radius_m = 4.0;
-  double init_step_m = 0.4;
-  double init_yaw_range_rad = 0.25;
-  double init_yaw_step_rad = 0.025;
-  int init_score_points = 250;
-  int init_refine = 8;
-  double init_min_overlap = 0.6;
+  AlignmentSearchOptions init_search;
 };
 
 struct LocalizationResult {

@@ -38,5 +38,7 @@ absl::StatusOr<std::unique_ptr<MapSource>> OpenFileMapSource(const std::string& 
 
 // Signature of a tile set: order-independent hash of (key, version).
 uint64_t TileSetSignature(const std::vector<const Tile*>& tiles);
+// The view of a tile set: its published (non-tentative) lines and its signature.
+MapView MapViewFromTiles(const std::vector<const Tile*>& tiles);
 
 }  // namespace lessmap

@@ -176,12 +176,7 @@ MapView TileCache::Query(const Eigen::Vector2d& c, double r) const {
     if (it->first.second < iy0 || it->first.second > iy1) continue;
     tiles.push_back(&it->second);
   }
-  MapView view;
-  view.signature = TileSetSignature(tiles);
-  for (const Tile* t : tiles)
-    for (const MapLine& l : t->lines)
-      if (!l.tentative) view.lines.push_back(l);
-  return view;
+  return MapViewFromTiles(tiles);
 }
 
 size_t TileCache::size() const {
