@@ -1,11 +1,13 @@
 // The tile codec (DESIGN.md section 10): the map's storage AND wire format, one per project.
 //
 // Layout before compression (all integers zig-zag varints unless noted):
-//   magic "LMT" + format byte, site (length + bytes), level, ix, iy, tile size (mm),
-//   tile version, line count, then per line, in canonical order (sorted by quantized p0):
-//   p0 - previous p0 (mm, relative to the tile origin for the first line), p1 - p0 (mm),
-//   flags (label << 2 | tentative << 1 | normal-side bit), log-odds (1/64 units),
-//   observations, id - previous id, version - last_version, last_version - first_version.
+//   magic "LMT" + format byte (2), site (length + bytes), level, ix, iy, tile size (mm),
+//   tile version, line count, then ten columns, each one field over all lines in canonical
+//   order (sorted by quantized p0): p0 - previous p0 (x column, then y; mm, relative to the
+//   tile origin for the first line), p1 - p0 (x, y; mm), flags (label << 2 | tentative << 1 |
+//   normal-side bit, unsigned), log-odds (1/64 units), observations (unsigned),
+//   id - previous id, version - last_version, last_version - first_version.
+//   Format 1 (the same fields line by line) still decodes.
 // The whole is one zstd frame with a content checksum.
 //
 // The normal is stored as one bit: which side of p0->p1 it points to; decoding restores the

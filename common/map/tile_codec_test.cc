@@ -4,6 +4,7 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <zstd.h>
 
 namespace lessmap {
 namespace {
@@ -110,6 +111,52 @@ TEST(TileCodecTest, TruncatedAndCorruptInputIsAnErrorNeverACrash) {
   for (char& c : garbage) c = static_cast<char>(rng());
   EXPECT_FALSE(DecodeTile(garbage).ok());
   EXPECT_FALSE(DecodeTile("").ok());
+}
+
+// Tiles stored by format 1 (each line's fields together) must keep decoding.
+TEST(TileCodecTest, DecodesFormatOneRows) {
+  // Hand-written format-1 tile: site "s", level 0, ix 1, iy -1, 32 m, version 5, two lines.
+  const unsigned char raw[] = {
+      'L', 'M', 'T', 1, 1, 's', 0, 2, 1, 0x80, 0xfa, 0x01 /* 32000 mm */, 10, 2,
+      // line 1: p0 (1000, 2000) mm, p1 - p0 (0, 3000), white, not tentative, normal left,
+      // log-odds 128/64 = 2, 4 observations, id 7, last version 5, first version 3.
+      0xd0, 0x0f, 0xa0, 0x1f, 0, 0xf0, 0x2e, (2 << 2) | 1, 0x80, 0x02, 4, 14, 0, 4,
+      // line 2: p0 + (10, 0), p1 - p0 (0, -10), yellow, tentative, right; log-odds -1/64.
+      20, 0, 0, 19, (3 << 2) | 2, 1, 1, 2, 0, 0};
+  std::string bytes(ZSTD_compressBound(sizeof(raw)), '\0');
+  const size_t n = ZSTD_compress(bytes.data(), bytes.size(), raw, sizeof(raw), 3);
+  ASSERT_FALSE(ZSTD_isError(n));
+  bytes.resize(n);
+  auto tile = DecodeTile(bytes);
+  ASSERT_TRUE(tile.ok()) << tile.status();
+  EXPECT_EQ(tile->key, (TileKey{"s", 0, 1, -1}));
+  EXPECT_EQ(tile->version, 5);
+  ASSERT_EQ(tile->lines.size(), 2u);
+  const MapLine& a = tile->lines[0];
+  EXPECT_NEAR(a.p0.x(), 32.0 + 1.0, 1e-9);
+  EXPECT_NEAR(a.p0.y(), -32.0 + 2.0, 1e-9);
+  EXPECT_NEAR(a.p1.y(), -32.0 + 5.0, 1e-9);
+  EXPECT_EQ(a.label, Label::kWhitePaint);
+  EXPECT_FALSE(a.tentative);
+  EXPECT_NEAR(a.normal.x(), -1.0, 1e-12);  // left of p0 -> p1 (+y) is -x
+  EXPECT_DOUBLE_EQ(a.log_odds, 2.0);
+  EXPECT_EQ(a.observations, 4);
+  EXPECT_EQ(a.id, 7u);
+  EXPECT_EQ(a.last_version, 5);
+  EXPECT_EQ(a.first_version, 3);
+  const MapLine& b = tile->lines[1];
+  EXPECT_NEAR(b.p0.x(), 32.0 + 1.01, 1e-9);
+  EXPECT_NEAR(b.p1.y(), -32.0 + 2.0 - 0.01, 1e-9);
+  EXPECT_EQ(b.label, Label::kYellowPaint);
+  EXPECT_TRUE(b.tentative);
+  EXPECT_DOUBLE_EQ(b.log_odds, -1.0 / 64.0);
+  EXPECT_EQ(b.id, 8u);
+  // Re-encoding writes format 2, which decodes to the same lines.
+  auto again = DecodeTile(EncodeTile(*tile));
+  ASSERT_TRUE(again.ok()) << again.status();
+  ASSERT_EQ(again->lines.size(), 2u);
+  EXPECT_EQ(again->lines[1].id, 8u);
+  EXPECT_EQ(again->lines[0].p1, a.p1);
 }
 
 TEST(TileCodecTest, BytesPerLine) {
