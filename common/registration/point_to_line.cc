@@ -82,8 +82,27 @@ struct RegistrationTarget::Impl {
   PointGrid grid;                  // otherwise
   std::vector<int32_t> point_group;  // compact contour index, -1 when unknown
   std::vector<int32_t> point_line;   // the point's own line id (fallback), -1 if none
+  // Grid labels: the group when >= 0, else -2 - (the point's own line).
   std::vector<int32_t> group_begin;  // size groups + 1
   std::vector<int32_t> group_lines;
+
+  // Association geometry of each line in one compact record (one cache line per candidate).
+  struct AssocLine {
+    Eigen::Vector2d p0, dir, normal;
+    double len;
+  };
+  std::vector<AssocLine> assoc_lines;
+
+  void BuildAssocLines() {
+    assoc_lines.clear();
+    assoc_lines.reserve(lines.size());
+    for (const LineFeature& l : lines) {
+      const Eigen::Vector2d d = l.p1 - l.p0;
+      const double len = d.norm();
+      const Eigen::Vector2d dir = len > 1e-12 ? Eigen::Vector2d(d / len) : Eigen::Vector2d::UnitX();
+      assoc_lines.push_back({l.p0, dir, l.normal, len});
+    }
+  }
 
   // Picks among `candidates` the line with the least point-to-segment distance whose normal
   // agrees with `n`. Returns -1 when none agrees.
@@ -93,9 +112,11 @@ struct RegistrationTarget::Impl {
     int best = -1;
     *best_sq = std::numeric_limits<double>::max();
     for (It it = begin; it != end; ++it) {
-      const LineFeature& l = lines[*it];
+      const AssocLine& l = assoc_lines[*it];
       if (l.normal.dot(n) < min_normal_cos) continue;
-      const double d_sq = segments.SegmentDistanceSq(*it, p);
+      const Eigen::Vector2d rel = p - l.p0;
+      const double u = std::clamp(l.dir.dot(rel), 0.0, l.len);
+      const double d_sq = (rel - u * l.dir).squaredNorm();
       if (d_sq < *best_sq) {
         *best_sq = d_sq;
         best = *it;
@@ -116,8 +137,7 @@ RegistrationTarget RegistrationTarget::FromFrame(const FrameFeatures& frame,
   impl->frame_mode = true;
   impl->lines = frame.lines;
   // Segment geometry only (no hash needed for frame targets: candidates come from contours).
-  impl->segments.Build(impl->lines, options.line_hash_cell_m, options.max_query_distance_m,
-                       /*build_hash=*/false);
+  impl->BuildAssocLines();
   // Compact contour ids over lines.
   std::unordered_map<int32_t, int32_t> group_of_contour;
   std::vector<int32_t> line_group(impl->lines.size(), -1);
@@ -151,7 +171,10 @@ RegistrationTarget RegistrationTarget::FromFrame(const FrameFeatures& frame,
     impl->point_line.push_back(l);
   }
   if (options.nearest_index == RegistrationTargetOptions::NearestIndex::kGrid) {
-    impl->grid.Build(impl->cloud.pts, options.point_grid_cell_m);
+    std::vector<int32_t> labels(impl->cloud.pts.size());
+    for (size_t i = 0; i < labels.size(); ++i)
+      labels[i] = impl->point_group[i] >= 0 ? impl->point_group[i] : -2 - impl->point_line[i];
+    impl->grid.Build(impl->cloud.pts, options.point_grid_cell_m, &labels);
   } else if (!impl->cloud.pts.empty()) {
     impl->tree = std::make_unique<KdTree2d>(2, impl->cloud,
                                             nanoflann::KDTreeSingleIndexAdaptorParams(16));
@@ -167,6 +190,7 @@ RegistrationTarget RegistrationTarget::FromLines(std::vector<LineFeature> lines,
   impl->lines = std::move(lines);
   impl->segments.Build(impl->lines, options.line_hash_cell_m, options.max_query_distance_m,
                        /*build_hash=*/true);
+  impl->BuildAssocLines();
   RegistrationTarget t;
   t.impl_ = std::move(impl);
   return t;
@@ -183,23 +207,28 @@ int RegistrationTarget::Associate(const Eigen::Vector2d& p, const Eigen::Vector2
     return (best >= 0 && best_sq <= max_distance_m * max_distance_m) ? best : -1;
   }
   // Nearest target contour point -> its contour -> that contour's best line (paper III-D).
-  int nearest = -1;
+  int32_t g = -1, l = -1;
   if (im.tree) {
     NearestWithin result(max_distance_m * max_distance_m);
     const double query[2] = {p.x(), p.y()};
     im.tree->findNeighbors(result, query, nanoflann::SearchParams(32, 0.f, false));
-    if (result.found()) nearest = static_cast<int>(result.index());
+    if (!result.found()) return -1;
+    g = im.point_group[result.index()];
+    l = im.point_line[result.index()];
   } else {
-    nearest = im.grid.Nearest(p, max_distance_m);
+    const int32_t label = im.grid.NearestLabel(p, max_distance_m);
+    if (label == PointGrid::kNoPoint) return -1;
+    if (label >= 0) {
+      g = label;
+    } else {
+      l = -2 - label;
+    }
   }
-  if (nearest < 0) return -1;
-  const int32_t g = im.point_group[nearest];
   if (g >= 0) {
     const int32_t* b = im.group_lines.data() + im.group_begin[g];
     const int32_t* e = im.group_lines.data() + im.group_begin[g + 1];
     return im.PickLine(b, e, p, n, min_normal_cos, &best_sq);
   }
-  const int32_t l = im.point_line[nearest];
   return im.PickLine(&l, &l + 1, p, n, min_normal_cos, &best_sq);
 }
 
