@@ -65,7 +65,7 @@ struct BakedLighting {
   bool has_sun = false;  // preset.sun and an outdoor world
 };
 
-inline constexpr int kNumMipLevels = 4;
+inline constexpr int kNumMipLevels = 6;
 
 // Bakes shadows, contact shadows, light pools, contrast and tint into the ground texture.
 // `seed` chooses the sun azimuth. Errors: FailedPrecondition when the world has no raster.

@@ -3,11 +3,16 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <thread>
 
-#include <opencv2/imgproc.hpp>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+#include <Eigen/Dense>
 
 #include "absl/strings/str_cat.h"
 
@@ -15,13 +20,23 @@ namespace lessmap::sim {
 namespace {
 
 // Per-pixel kind byte: low bits the mip level, high bits what the pixel sees.
-constexpr uint8_t kLevelMask = 0x03;
+constexpr uint8_t kLevelMask = 0x07;
+static_assert(kNumMipLevels - 1 <= kLevelMask, "mip level does not fit the kind byte");
 constexpr uint8_t kOutside = 0x80;  // outside the image circle: black, kInvalid
 constexpr uint8_t kEgo = 0x40;      // the vehicle's own body: fixed radiance, kOther
 
 constexpr int kNoiseRows = 512, kNoiseCols = 4096;  // powers of two: wrap by mask
+constexpr int kNoiseStride = kNoiseCols + 16;       // a row repeats its first 16 values
 constexpr float kNoiseScale = 24.f;                 // int8 units per standard deviation
 constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// Label cells: 8 x 8 raster pixels (16 cm at 2 cm per pixel).
+constexpr int kLabelCellShift = 3;
+constexpr uint8_t kMixedCell = 0xFF;
+
+// Rows per work item: 4 cameras x 4 bands keep two threads busy even when one is
+// descheduled by other load.
+constexpr int kBandRows = 120;
 
 // The vehicle's body as a box in B (cameras sit just outside it).
 constexpr float kEgoMin[3] = {-0.95f, -0.90f, 0.32f};
@@ -67,15 +82,31 @@ inline float SlabHit(const float o[3], const float d[3], const float lo[3], cons
   return tmin;
 }
 
+// Per-thread scratch of one band, reused across frames.
+struct BandScratch {
+  std::vector<uchar> radiance;  // (rows + 1) x stride bytes, BGR before optics and sensor
+  std::vector<uchar> dummy_labels;  // labels of the halo rows (discarded)
+  std::vector<float> px, py, dz;    // per pixel of one row: ground point, ray z in W
+  std::vector<float> vblur;         // one row, vertically blurred, 3 floats per pixel
+  std::vector<float> depth;         // occluder pass: nearest hit per pixel of the band
+};
+
+BandScratch& Scratch() {
+  thread_local BandScratch s;
+  return s;
+}
+
 }  // namespace
 
 struct Renderer::CameraTables {
   int width = 0, height = 0;
-  std::vector<float> ray_cam;   // 3 floats per pixel, camera frame
-  std::vector<float> ray_body;  // 3 floats per pixel, body frame
-  std::vector<uint8_t> kind;    // kOutside / kEgo / mip level
-  std::vector<float> vignette;  // optical brightness falloff
-  cv::Mat3b ego_radiance;       // radiance of ego-body pixels
+  std::vector<float> ray_cam;     // 3 floats per pixel, camera frame (accessors only)
+  std::vector<float> rx, ry, rz;  // body-frame rays, one plane per axis
+  std::vector<uint8_t> kind;      // kOutside / kEgo / mip level
+  std::vector<float> vignette;    // optical brightness falloff
+  std::vector<int> span_begin, span_end;  // per row: pixels [begin, end) hold the circle
+  std::vector<uint8_t> span_holes;        // per row: kOutside pixels inside the span
+  cv::Mat3b ego_radiance;                 // radiance of ego-body pixels
   Eigen::Vector3f exposure_bgr{1.f, 1.f, 1.f};  // gain x exposure x white balance
   double circle_angle = M_PI / 2;               // image circle radius, angle from the axis
 };
@@ -90,6 +121,13 @@ struct Renderer::Box {
   bool car = true;
   float glass_lo = 0.f, glass_hi = 0.f;  // window band heights
   const Occluder* occ = nullptr;
+};
+
+// An occluder's pixel region in one camera: its projected bounding box.
+struct Renderer::Region {
+  const Box* box;
+  int u0, v0, u1, v1;
+  float o[3];  // camera centre in the box frame
 };
 
 absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* world,
@@ -127,6 +165,49 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
       world->bounds.isEmpty() ? raster : world->bounds.intersection(raster);
   r.ground_area_ = Eigen::AlignedBox2f(area.min().cast<float>(), area.max().cast<float>());
 
+  // Label cells.
+  {
+    const int rows = world->labels.rows, cols = world->labels.cols;
+    const int ccols = ((cols - 1) >> kLabelCellShift) + 1;
+    const int crows = ((rows - 1) >> kLabelCellShift) + 1;
+    auto cells = std::make_shared<std::vector<uint8_t>>(size_t(ccols) * crows);
+    for (int cr = 0; cr < crows; ++cr) {
+      const int r0 = cr << kLabelCellShift, r1 = std::min(rows, r0 + (1 << kLabelCellShift));
+      for (int cc = 0; cc < ccols; ++cc) {
+        const int c0 = cc << kLabelCellShift, c1 = std::min(cols, c0 + (1 << kLabelCellShift));
+        const uchar first = world->labels.at<uchar>(r0, c0);
+        uchar cell = first;
+        for (int rr = r0; rr < r1 && cell != kMixedCell; ++rr) {
+          const uchar* row = world->labels.ptr<uchar>(rr);
+          for (int c = c0; c < c1; ++c)
+            if (row[c] != first) {
+              cell = kMixedCell;
+              break;
+            }
+        }
+        (*cells)[size_t(cr) * ccols + cc] = cell;
+      }
+    }
+    r.label_cells_ = std::move(cells);
+    r.label_cell_cols_ = ccols;
+  }
+
+  // Noise sigma [int8 noise units] as a cubic in level / 255: cheap in SIMD where a table
+  // lookup per channel is not (the fit is within 1% for the presets' noise figures).
+  if (options.sensor_noise) {
+    Eigen::MatrixXd a(256, 4);
+    Eigen::VectorXd b(256);
+    for (int i = 0; i < 256; ++i) {
+      const double t = i / 255.0;
+      a.row(i) << 1.0, t, t * t, t * t * t;
+      b[i] = std::sqrt(double(preset->read_noise) * preset->read_noise +
+                       double(preset->shot_noise) * i) /
+             kNoiseScale;
+    }
+    const Eigen::Vector4d c = a.colPivHouseholderQr().solve(b);
+    for (int k = 0; k < 4; ++k) r.noise_sigma_poly_[k] = static_cast<float>(c[k]);
+  }
+
   std::mt19937_64 rng(SplitMix(options.seed ^ 0xA5A5));
   std::normal_distribution<float> n01(0.f, 1.f);
   const float ego_lo[3] = {kEgoMin[0], kEgoMin[1], kEgoMin[2]};
@@ -138,7 +219,9 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
     t->height = h;
     const size_t n = static_cast<size_t>(w) * h;
     t->ray_cam.resize(3 * n);
-    t->ray_body.resize(3 * n);
+    t->rx.resize(n);
+    t->ry.resize(n);
+    t->rz.resize(n);
     t->kind.assign(n, 0);
     t->vignette.assign(n, 0.f);
     t->ego_radiance = cv::Mat3b(h, w, cv::Vec3b(0, 0, 0));
@@ -160,10 +243,10 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
         const size_t i = static_cast<size_t>(v) * w + u;
         const Eigen::Vector3d rc = cam.model.PixelToRay(Eigen::Vector2d(u, v));
         const Eigen::Vector3d rb = rbc * rc;
-        for (int k = 0; k < 3; ++k) {
-          t->ray_cam[3 * i + k] = static_cast<float>(rc[k]);
-          t->ray_body[3 * i + k] = static_cast<float>(rb[k]);
-        }
+        for (int k = 0; k < 3; ++k) t->ray_cam[3 * i + k] = static_cast<float>(rc[k]);
+        t->rx[i] = static_cast<float>(rb[0]);
+        t->ry[i] = static_cast<float>(rb[1]);
+        t->rz[i] = static_cast<float>(rb[2]);
         const double angle = std::acos(std::clamp(rc.z(), -1.0, 1.0));
         if (angle > circle_angle) {
           t->kind[i] = kOutside;
@@ -210,6 +293,19 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
         t->kind[i] |= static_cast<uint8_t>(std::clamp(level, 0, kNumMipLevels - 1));
       }
     }
+    // Per row, the span of pixels inside the image circle.
+    t->span_begin.assign(h, 0);
+    t->span_end.assign(h, 0);
+    t->span_holes.assign(h, 0);
+    for (int v = 0; v < h; ++v) {
+      const uint8_t* kind = &t->kind[size_t(v) * w];
+      int b = 0, e = w;
+      while (b < w && (kind[b] & kOutside)) ++b;
+      while (e > b && (kind[e - 1] & kOutside)) --e;
+      t->span_begin[v] = b;
+      t->span_end[v] = e;
+      for (int u = b; u < e; ++u) t->span_holes[v] |= (kind[u] & kOutside) ? 1 : 0;
+    }
     // Per-camera exposure and white balance differences.
     const float exposure = std::max(0.5f, 1.f + preset->exposure_spread * n01(rng));
     for (int k = 0; k < 3; ++k)
@@ -217,9 +313,13 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
     r.cams_.push_back(std::move(t));
   }
 
-  auto noise = std::make_shared<std::vector<int8_t>>(size_t(kNoiseRows) * kNoiseCols);
-  for (int8_t& v : *noise)
-    v = static_cast<int8_t>(std::clamp(std::lround(n01(rng) * kNoiseScale), -127l, 127l));
+  auto noise = std::make_shared<std::vector<int8_t>>(size_t(kNoiseRows) * kNoiseStride);
+  for (int row = 0; row < kNoiseRows; ++row) {
+    int8_t* p = noise->data() + size_t(row) * kNoiseStride;
+    for (int c = 0; c < kNoiseCols; ++c)
+      p[c] = static_cast<int8_t>(std::clamp(std::lround(n01(rng) * kNoiseScale), -127l, 127l));
+    std::memcpy(p + kNoiseCols, p, kNoiseStride - kNoiseCols);
+  }
   r.noise_ = std::move(noise);
   return r;
 }
@@ -232,8 +332,8 @@ Eigen::Vector3f Renderer::RayInCamera(size_t cam, int u, int v) const {
 
 Eigen::Vector3f Renderer::RayInBody(size_t cam, int u, int v) const {
   const auto& t = *cams_[cam];
-  const float* p = &t.ray_body[3 * (size_t(v) * t.width + u)];
-  return {p[0], p[1], p[2]};
+  const size_t i = size_t(v) * t.width + u;
+  return {t.rx[i], t.ry[i], t.rz[i]};
 }
 
 bool Renderer::SeesScene(size_t cam, int u, int v) const {
@@ -290,21 +390,126 @@ void Renderer::Render(const Eigen::Isometry3d& world_from_body, int64_t frame_in
     boxes.push_back(b);
   }
 
+  // Work items: row bands of every camera, the first band of a camera also finds its
+  // occluder regions (the other bands wait for them).
+  struct Item {
+    size_t cam;
+    int v0, v1;
+  };
+  std::vector<Item> items;
+  for (size_t k = 0; k < ncam; ++k)
+    for (int v0 = 0; v0 < cams_[k]->height; v0 += kBandRows)
+      items.push_back({k, v0, std::min(cams_[k]->height, v0 + kBandRows)});
+  std::vector<std::vector<Region>> regions(ncam);
+  for (size_t k = 0; k < ncam; ++k) regions[k] = CameraRegions(k, world_from_body, boxes);
+
   std::atomic<size_t> next{0};
   auto worker = [&]() {
-    for (size_t k; (k = next.fetch_add(1)) < ncam;)
-      RenderCamera(k, world_from_body, frame_index, boxes, &(*bgr)[k], &(*lab)[k]);
+    for (size_t i; (i = next.fetch_add(1)) < items.size();) {
+      const Item& it = items[i];
+      RenderBand(it.cam, it.v0, it.v1, world_from_body, frame_index, regions[it.cam],
+                 &(*bgr)[it.cam], &(*lab)[it.cam]);
+    }
   };
-  const int extra = std::min<int>(options_.num_threads, static_cast<int>(ncam)) - 1;
+  const int extra = std::min<int>(options_.num_threads, static_cast<int>(items.size())) - 1;
   std::vector<std::thread> threads;
   for (int i = 0; i < extra; ++i) threads.emplace_back(worker);
   worker();
   for (auto& th : threads) th.join();
 }
 
-void Renderer::RenderCamera(size_t cam, const Eigen::Isometry3d& world_from_body,
-                            int64_t frame_index, const std::vector<Box>& boxes, cv::Mat* bgr_out,
-                            cv::Mat* label_out) const {
+std::vector<Renderer::Region> Renderer::CameraRegions(size_t cam,
+                                                      const Eigen::Isometry3d& world_from_body,
+                                                      const std::vector<Box>& boxes) const {
+  std::vector<Region> regions;
+  if (boxes.empty()) return regions;
+  const CameraTables& t = *cams_[cam];
+  const CameraInfo& info = rig_.cameras[cam];
+  const int w = t.width, h = t.height;
+  const Eigen::Isometry3d camera_from_world = (world_from_body * info.body_from_camera).inverse();
+  const Eigen::Vector3f cw = (world_from_body * info.body_from_camera.translation()).cast<float>();
+  for (const Box& b : boxes) {
+    const Occluder& o = *b.occ;
+    const Eigen::Vector2d rel = o.center - cw.head<2>().cast<double>();
+    if (rel.norm() - o.half_extent.norm() > options_.max_range_m + 4.0) continue;
+    // Sample the 12 edges. Samples beyond the field of view stand for the part of the
+    // box outside it: they widen the region to the image circle's rim at their azimuth
+    // (the visible part of such a box is bounded by its edges and the rim).
+    const Eigen::Rotation2Dd rot(o.yaw);
+    double umin = 1e9, vmin = 1e9, umax = -1e9, vmax = -1e9;
+    int visible = 0;
+    std::vector<double> failed_azimuths;
+    auto corner = [&](int i) {
+      const Eigen::Vector2d xy =
+          o.center + rot * Eigen::Vector2d((i & 1) ? o.half_extent.x() : -o.half_extent.x(),
+                                           (i & 2) ? o.half_extent.y() : -o.half_extent.y());
+      return Eigen::Vector3d(xy.x(), xy.y(), (i & 4) ? o.height : 0.0);
+    };
+    auto extend = [&](const Eigen::Vector2d& uv) {
+      umin = std::min(umin, uv.x());
+      umax = std::max(umax, uv.x());
+      vmin = std::min(vmin, uv.y());
+      vmax = std::max(vmax, uv.y());
+    };
+    constexpr int kEdges[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3},
+                                   {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+    constexpr int kSteps = 6;
+    for (const auto& e : kEdges) {
+      const Eigen::Vector3d a = corner(e[0]), bb = corner(e[1]);
+      for (int s = 0; s <= kSteps; ++s) {
+        const Eigen::Vector3d pc = camera_from_world * (a + (bb - a) * (double(s) / kSteps));
+        Eigen::Vector2d uv;
+        const Eigen::Vector3d dir = pc.normalized();
+        if (std::acos(std::clamp(dir.z(), -1.0, 1.0)) > t.circle_angle ||
+            !info.model.RayToPixel(dir, &uv)) {
+          failed_azimuths.push_back(std::atan2(dir.y(), dir.x()));
+          continue;
+        }
+        ++visible;
+        extend(uv);
+      }
+    }
+    if (visible == 0) continue;  // wholly outside the field of view
+    if (!failed_azimuths.empty()) {
+      // The smallest azimuth interval holding every failed sample, then its rim arc.
+      std::sort(failed_azimuths.begin(), failed_azimuths.end());
+      double gap = failed_azimuths.front() + 2 * M_PI - failed_azimuths.back();
+      double start = failed_azimuths.front();
+      for (size_t j = 1; j < failed_azimuths.size(); ++j)
+        if (failed_azimuths[j] - failed_azimuths[j - 1] > gap) {
+          gap = failed_azimuths[j] - failed_azimuths[j - 1];
+          start = failed_azimuths[j];
+        }
+      const double span = 2 * M_PI - gap;
+      const double rim = t.circle_angle - 1e-6;
+      for (int j = 0; j <= 36; ++j) {
+        const double az = start + span * j / 36.0;
+        Eigen::Vector2d uv;
+        const Eigen::Vector3d dir(std::sin(rim) * std::cos(az), std::sin(rim) * std::sin(az),
+                                  std::cos(rim));
+        if (info.model.RayToPixel(dir, &uv)) extend(uv);
+      }
+    }
+    Region rg;
+    rg.box = &b;
+    constexpr double kMargin = 3.0;  // edges bulge between samples
+    rg.u0 = std::max(0, int(std::floor(umin - kMargin)));
+    rg.v0 = std::max(0, int(std::floor(vmin - kMargin)));
+    rg.u1 = std::min(w - 1, int(std::ceil(umax + kMargin)));
+    rg.v1 = std::min(h - 1, int(std::ceil(vmax + kMargin)));
+    if (rg.u0 > rg.u1 || rg.v0 > rg.v1) continue;
+    const float rx = cw.x() - b.cx, ry = cw.y() - b.cy;
+    rg.o[0] = b.c * rx + b.s * ry;
+    rg.o[1] = -b.s * rx + b.c * ry;
+    rg.o[2] = cw.z();
+    regions.push_back(rg);
+  }
+  return regions;
+}
+
+void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& world_from_body,
+                          int64_t frame_index, const std::vector<Region>& regions,
+                          cv::Mat* bgr_out, cv::Mat* label_out) const {
   const CameraTables& t = *cams_[cam];
   const CameraInfo& info = rig_.cameras[cam];
   const int w = t.width, h = t.height;
@@ -321,6 +526,8 @@ void Renderer::RenderCamera(size_t cam, const Eigen::Isometry3d& world_from_body
   const uchar* wl_data = world.labels.data;
   const size_t wl_step = world.labels.step[0];
   const int wl_cols = world.labels.cols, wl_rows = world.labels.rows;
+  const uint8_t* cells = label_cells_->data();
+  const size_t cell_cols = size_t(label_cell_cols_);
   const float gx0 = ground_area_.min().x(), gy0 = ground_area_.min().y();
   const float gx1 = ground_area_.max().x(), gy1 = ground_area_.max().y();
 
@@ -339,41 +546,95 @@ void Renderer::RenderCamera(size_t cam, const Eigen::Isometry3d& world_from_body
   const cv::Vec3b sky = world.indoor ? preset_.ceiling_bgr : preset_.sky_bgr;
   const cv::Vec3b surround = preset_.surround_bgr;
 
+  // Radiance of the band plus one halo row on either side (the blur's support), in scratch.
+  const int h0 = std::max(0, v0 - 1), h1 = std::min(h, v1 + 1);
+  const size_t stride = size_t(3 * w + 16);  // room for 16-byte loads past the row's end
+  BandScratch& sc = Scratch();
+  if (sc.radiance.size() < stride * (h1 - h0 + 1)) sc.radiance.resize(stride * (h1 - h0 + 1));
+  sc.dummy_labels.resize(w);
+  sc.px.resize(w);
+  sc.py.resize(w);
+  sc.dz.resize(w);
+  auto rad_row = [&](int v) { return sc.radiance.data() + size_t(v - h0) * stride; };
+  auto lab_row = [&](int v) {
+    return v >= v0 && v < v1 ? label_out->ptr<uchar>(v) : sc.dummy_labels.data();
+  };
+
   // Pass 1: ground, sky and ego body radiance plus labels.
-  for (int v = 0; v < h; ++v) {
+  for (int v = h0; v < h1; ++v) {
     const size_t row0 = size_t(v) * w;
-    const float* ray = &t.ray_body[3 * row0];
+    uchar* out = rad_row(v);
+    uchar* lab = lab_row(v);
+    const int ua = t.span_begin[v], ub = t.span_end[v];
+    std::memset(out, 0, 3 * size_t(ua));
+    std::memset(out + 3 * ub, 0, 3 * size_t(w - ub));
+    std::memset(lab, uchar(Label::kInvalid), size_t(ua));
+    std::memset(lab + ub, uchar(Label::kInvalid), size_t(w - ub));
+    // The rays in W and where they meet the ground plane.
+    const float* rx = &t.rx[row0];
+    const float* ry = &t.ry[row0];
+    const float* rz = &t.rz[row0];
+    float* gpx = sc.px.data();
+    float* gpy = sc.py.data();
+    float* gdz = sc.dz.data();
+    int u = ua;
+#if defined(__SSE2__)
+    {
+      const __m128 m00 = _mm_set1_ps(r00), m01 = _mm_set1_ps(r01), m02 = _mm_set1_ps(r02);
+      const __m128 m10 = _mm_set1_ps(r10), m11 = _mm_set1_ps(r11), m12 = _mm_set1_ps(r12);
+      const __m128 m20 = _mm_set1_ps(r20), m21 = _mm_set1_ps(r21), m22 = _mm_set1_ps(r22);
+      const __m128 ncz = _mm_set1_ps(-cz), vcx = _mm_set1_ps(cx), vcy = _mm_set1_ps(cy);
+      for (; u + 4 <= ub; u += 4) {
+        const __m128 x = _mm_loadu_ps(rx + u), y = _mm_loadu_ps(ry + u), z = _mm_loadu_ps(rz + u);
+        const __m128 dx =
+            _mm_add_ps(_mm_add_ps(_mm_mul_ps(m00, x), _mm_mul_ps(m01, y)), _mm_mul_ps(m02, z));
+        const __m128 dy =
+            _mm_add_ps(_mm_add_ps(_mm_mul_ps(m10, x), _mm_mul_ps(m11, y)), _mm_mul_ps(m12, z));
+        const __m128 dz =
+            _mm_add_ps(_mm_add_ps(_mm_mul_ps(m20, x), _mm_mul_ps(m21, y)), _mm_mul_ps(m22, z));
+        const __m128 tg = _mm_div_ps(ncz, dz);
+        _mm_storeu_ps(gpx + u, _mm_add_ps(vcx, _mm_mul_ps(tg, dx)));
+        _mm_storeu_ps(gpy + u, _mm_add_ps(vcy, _mm_mul_ps(tg, dy)));
+        _mm_storeu_ps(gdz + u, dz);
+      }
+    }
+#endif
+    for (; u < ub; ++u) {
+      const float dx = r00 * rx[u] + r01 * ry[u] + r02 * rz[u];
+      const float dy = r10 * rx[u] + r11 * ry[u] + r12 * rz[u];
+      const float dz = r20 * rx[u] + r21 * ry[u] + r22 * rz[u];
+      const float tg = -cz / dz;
+      gpx[u] = cx + tg * dx;
+      gpy[u] = cy + tg * dy;
+      gdz[u] = dz;
+    }
     const uint8_t* kind = &t.kind[row0];
-    uchar* out = bgr_out->ptr<uchar>(v);
-    uchar* lab = label_out->ptr<uchar>(v);
     const cv::Vec3b* ego = t.ego_radiance[v];
-    for (int u = 0; u < w; ++u, ray += 3, out += 3) {
+    for (u = ua; u < ub; ++u) {
+      uchar* o = out + 3 * u;
       const uint8_t kd = kind[u];
       if (kd & (kOutside | kEgo)) {
         const cv::Vec3b e = (kd & kEgo) ? ego[u] : cv::Vec3b(0, 0, 0);
-        out[0] = e[0];
-        out[1] = e[1];
-        out[2] = e[2];
+        o[0] = e[0];
+        o[1] = e[1];
+        o[2] = e[2];
         lab[u] = uchar((kd & kEgo) ? Label::kOther : Label::kInvalid);
         continue;
       }
-      const float dx = r00 * ray[0] + r01 * ray[1] + r02 * ray[2];
-      const float dy = r10 * ray[0] + r11 * ray[1] + r12 * ray[2];
-      const float dz = r20 * ray[0] + r21 * ray[1] + r22 * ray[2];
+      const float dz = gdz[u];
       if (dz > -1e-4f) {
         const float k = 0.82f + 0.18f * std::min(1.f, dz * 3.f);
-        out[0] = uchar(sky[0] * k);
-        out[1] = uchar(sky[1] * k);
-        out[2] = uchar(sky[2] * k);
+        o[0] = uchar(sky[0] * k);
+        o[1] = uchar(sky[1] * k);
+        o[2] = uchar(sky[2] * k);
         lab[u] = uchar(Label::kInvalid);
         continue;
       }
-      const float tg = -cz / dz;
-      const float px = cx + tg * dx, py = cy + tg * dy;
+      const float px = gpx[u], py = gpy[u];
       if (!(px >= gx0 && px < gx1 && py >= gy0 && py < gy1)) {
-        out[0] = surround[0];
-        out[1] = surround[1];
-        out[2] = surround[2];
+        o[0] = surround[0];
+        o[1] = surround[1];
+        o[2] = surround[2];
         lab[u] = uchar(Label::kInvalid);
         continue;
       }
@@ -387,196 +648,227 @@ void Renderer::RenderCamera(size_t cam, const Eigen::Isometry3d& world_from_body
       for (int ch = 0; ch < 3; ++ch) {
         const float top = p0[ch] + fu * (p0[3 + ch] - p0[ch]);
         const float bot = p1[ch] + fu * (p1[3 + ch] - p1[ch]);
-        out[ch] = uchar(top + fv * (bot - top) + 0.5f);
+        o[ch] = uchar(top + fv * (bot - top) + 0.5f);
       }
       const float hx = px - cx, hy = py - cy;
       if (hx * hx + hy * hy > range2) {
         lab[u] = uchar(Label::kInvalid);
       } else {
         const int lc = int((px - ox) * inv_mpp), lr = int((py - oy) * inv_mpp);
-        lab[u] = (lc >= 0 && lr >= 0 && lc < wl_cols && lr < wl_rows)
-                     ? wl_data[size_t(lr) * wl_step + lc]
-                     : uchar(Label::kInvalid);
+        if (lc >= 0 && lr >= 0 && lc < wl_cols && lr < wl_rows) {
+          uchar c = cells[size_t(lr >> kLabelCellShift) * cell_cols + (lc >> kLabelCellShift)];
+          if (c == kMixedCell) c = wl_data[size_t(lr) * wl_step + lc];
+          lab[u] = c;
+        } else {
+          lab[u] = uchar(Label::kInvalid);
+        }
       }
     }
   }
 
   // Pass 2: occluders, inside each one's projected bounding box, nearest hit wins.
-  if (!boxes.empty()) {
-    const Eigen::Isometry3d camera_from_world =
-        (world_from_body * info.body_from_camera).inverse();
-    struct Region {
-      const Box* box;
-      int u0, v0, u1, v1;
-      float o[3];  // camera centre in the box frame
-    };
-    std::vector<Region> regions;
-    for (const Box& b : boxes) {
-      const Occluder& o = *b.occ;
-      const Eigen::Vector2d rel = o.center - cw.head<2>().cast<double>();
-      if (rel.norm() - o.half_extent.norm() > options_.max_range_m + 4.0) continue;
-      // Sample the 12 edges. Samples beyond the field of view stand for the part of the
-      // box outside it: they widen the region to the image circle's rim at their azimuth
-      // (the visible part of such a box is bounded by its edges and the rim).
-      const Eigen::Rotation2Dd rot(o.yaw);
-      double umin = 1e9, vmin = 1e9, umax = -1e9, vmax = -1e9;
-      int visible = 0;
-      std::vector<double> failed_azimuths;
-      auto corner = [&](int i) {
-        const Eigen::Vector2d xy =
-            o.center + rot * Eigen::Vector2d((i & 1) ? o.half_extent.x() : -o.half_extent.x(),
-                                             (i & 2) ? o.half_extent.y() : -o.half_extent.y());
-        return Eigen::Vector3d(xy.x(), xy.y(), (i & 4) ? o.height : 0.0);
-      };
-      auto extend = [&](const Eigen::Vector2d& uv) {
-        umin = std::min(umin, uv.x());
-        umax = std::max(umax, uv.x());
-        vmin = std::min(vmin, uv.y());
-        vmax = std::max(vmax, uv.y());
-      };
-      constexpr int kEdges[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3},
-                                     {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
-      constexpr int kSteps = 6;
-      for (const auto& e : kEdges) {
-        const Eigen::Vector3d a = corner(e[0]), bb = corner(e[1]);
-        for (int s = 0; s <= kSteps; ++s) {
-          const Eigen::Vector3d pc = camera_from_world * (a + (bb - a) * (double(s) / kSteps));
-          Eigen::Vector2d uv;
-          const Eigen::Vector3d dir = pc.normalized();
-          if (std::acos(std::clamp(dir.z(), -1.0, 1.0)) > t.circle_angle ||
-              !info.model.RayToPixel(dir, &uv)) {
-            failed_azimuths.push_back(std::atan2(dir.y(), dir.x()));
-            continue;
-          }
-          ++visible;
-          extend(uv);
+  if (!regions.empty()) {
+    // Depth of what pass 1 saw (ground or nothing), only inside the regions.
+    sc.depth.resize(size_t(w) * (h1 - h0));
+    float* depth = sc.depth.data() - size_t(h0) * w;  // indexed by image pixel
+    for (const Region& rg : regions)
+      for (int v = std::max(rg.v0, h0); v <= std::min(rg.v1, h1 - 1); ++v)
+        for (int u = rg.u0; u <= rg.u1; ++u) {
+          const size_t i = size_t(v) * w + u;
+          const float dz = r20 * t.rx[i] + r21 * t.ry[i] + r22 * t.rz[i];
+          depth[i] = dz < -1e-4f ? -cz / dz : kInf;
         }
-      }
-      if (visible == 0) continue;  // wholly outside the field of view
-      if (!failed_azimuths.empty()) {
-        // The smallest azimuth interval holding every failed sample, then its rim arc.
-        std::sort(failed_azimuths.begin(), failed_azimuths.end());
-        double gap = failed_azimuths.front() + 2 * M_PI - failed_azimuths.back();
-        double start = failed_azimuths.front();
-        for (size_t j = 1; j < failed_azimuths.size(); ++j)
-          if (failed_azimuths[j] - failed_azimuths[j - 1] > gap) {
-            gap = failed_azimuths[j] - failed_azimuths[j - 1];
-            start = failed_azimuths[j];
+    for (const Region& rg : regions) {
+      const Box& b = *rg.box;
+      for (int v = std::max(rg.v0, h0); v <= std::min(rg.v1, h1 - 1); ++v) {
+        uchar* out = rad_row(v);
+        uchar* lab = lab_row(v);
+        for (int u = rg.u0; u <= rg.u1; ++u) {
+          const size_t i = size_t(v) * w + u;
+          if (t.kind[i] & (kOutside | kEgo)) continue;
+          const float x = t.rx[i], y = t.ry[i], z = t.rz[i];
+          const float dx = r00 * x + r01 * y + r02 * z;
+          const float dy = r10 * x + r11 * y + r12 * z;
+          const float dz = r20 * x + r21 * y + r22 * z;
+          const float d[3] = {b.c * dx + b.s * dy, -b.s * dx + b.c * dy, dz};
+          int axis = 0, sign = 0;
+          const float th = SlabHit(rg.o, d, b.lo, b.hi, &axis, &sign);
+          if (!(th < depth[i])) continue;
+          depth[i] = th;
+          const int side = sign > 0 ? 1 : 0;
+          const Eigen::Vector3f* rad = &b.face[axis][side];
+          if (b.car && axis < 2) {
+            const float zh = cz + th * dz;
+            if (zh > b.glass_lo && zh < b.glass_hi) rad = &b.glass[axis][side];
           }
-        const double span = 2 * M_PI - gap;
-        const double rim = t.circle_angle - 1e-6;
-        for (int j = 0; j <= 36; ++j) {
-          const double az = start + span * j / 36.0;
-          Eigen::Vector2d uv;
-          const Eigen::Vector3d dir(std::sin(rim) * std::cos(az), std::sin(rim) * std::sin(az),
-                                    std::cos(rim));
-          if (info.model.RayToPixel(dir, &uv)) extend(uv);
-        }
-      }
-      Region rg;
-      rg.box = &b;
-      constexpr double kMargin = 3.0;  // edges bulge between samples
-      rg.u0 = std::max(0, int(std::floor(umin - kMargin)));
-      rg.v0 = std::max(0, int(std::floor(vmin - kMargin)));
-      rg.u1 = std::min(w - 1, int(std::ceil(umax + kMargin)));
-      rg.v1 = std::min(h - 1, int(std::ceil(vmax + kMargin)));
-      if (rg.u0 > rg.u1 || rg.v0 > rg.v1) continue;
-      const float rx = cx - b.cx, ry = cy - b.cy;
-      rg.o[0] = b.c * rx + b.s * ry;
-      rg.o[1] = -b.s * rx + b.c * ry;
-      rg.o[2] = cz;
-      regions.push_back(rg);
-    }
-    if (!regions.empty()) {
-      // Depth of what pass 1 saw (ground or nothing), only inside the regions.
-      thread_local std::vector<float> depth;
-      depth.resize(size_t(w) * h);
-      for (const Region& rg : regions)
-        for (int v = rg.v0; v <= rg.v1; ++v)
-          for (int u = rg.u0; u <= rg.u1; ++u) {
-            const size_t i = size_t(v) * w + u;
-            const float* ray = &t.ray_body[3 * i];
-            const float dz = r20 * ray[0] + r21 * ray[1] + r22 * ray[2];
-            depth[i] = dz < -1e-4f ? -cz / dz : kInf;
-          }
-      for (const Region& rg : regions) {
-        const Box& b = *rg.box;
-        for (int v = rg.v0; v <= rg.v1; ++v) {
-          uchar* out = bgr_out->ptr<uchar>(v);
-          uchar* lab = label_out->ptr<uchar>(v);
-          for (int u = rg.u0; u <= rg.u1; ++u) {
-            const size_t i = size_t(v) * w + u;
-            if (t.kind[i] & (kOutside | kEgo)) continue;
-            const float* ray = &t.ray_body[3 * i];
-            const float dx = r00 * ray[0] + r01 * ray[1] + r02 * ray[2];
-            const float dy = r10 * ray[0] + r11 * ray[1] + r12 * ray[2];
-            const float dz = r20 * ray[0] + r21 * ray[1] + r22 * ray[2];
-            const float d[3] = {b.c * dx + b.s * dy, -b.s * dx + b.c * dy, dz};
-            int axis = 0, sign = 0;
-            const float th = SlabHit(rg.o, d, b.lo, b.hi, &axis, &sign);
-            if (!(th < depth[i])) continue;
-            depth[i] = th;
-            const int side = sign > 0 ? 1 : 0;
-            const Eigen::Vector3f* rad = &b.face[axis][side];
-            if (b.car && axis < 2) {
-              const float z = cz + th * dz;
-              if (z > b.glass_lo && z < b.glass_hi) rad = &b.glass[axis][side];
-            }
-            for (int ch = 0; ch < 3; ++ch)
-              out[3 * u + ch] = cv::saturate_cast<uchar>((*rad)[ch]);
-            const float hx = th * dx, hy = th * dy;
-            lab[u] = uchar(hx * hx + hy * hy > range2 ? Label::kInvalid : Label::kOther);
-          }
+          for (int ch = 0; ch < 3; ++ch)
+            out[3 * u + ch] = cv::saturate_cast<uchar>((*rad)[ch]);
+          const float hx = th * dx, hy = th * dy;
+          lab[u] = uchar(hx * hx + hy * hy > range2 ? Label::kInvalid : Label::kOther);
         }
       }
     }
   }
 
-  // Pass 3: optics (blur) then the sensor: gain, vignetting, glare, noise.
-  if (preset_.blur_sigma_px > 0.f)
-    cv::GaussianBlur(*bgr_out, *bgr_out, cv::Size(3, 3), preset_.blur_sigma_px);
+  // Pass 3: optics (3 x 3 Gaussian blur, reflected at the image border) then the sensor:
+  // gain, vignetting, glare, noise. out = blur(radiance) * gain * vig + black + glare + n.
+  const float blur_e =
+      preset_.blur_sigma_px > 0.f
+          ? std::exp(-1.f / (2.f * preset_.blur_sigma_px * preset_.blur_sigma_px))
+          : 0.f;
+  const float bw1 = blur_e / (1.f + 2.f * blur_e), bw0 = 1.f / (1.f + 2.f * blur_e);
   const uint64_t fh = SplitMix(options_.seed * 1315423911ull ^ SplitMix(frame_index * 4 + cam));
   const float flicker = 1.f + 0.01f * (float((fh >> 40) & 0xFFFF) / 65535.f - 0.5f) * 2.f;
   const Eigen::Vector3f gain = t.exposure_bgr * flicker;
   const int noise_oy = int((fh >> 8) & (kNoiseRows - 1));
   const int noise_ox = int((fh >> 20) & (kNoiseCols - 1));
-  float sigma_lut[256];
-  for (int i = 0; i < 256; ++i)
-    sigma_lut[i] = options_.sensor_noise
-                       ? std::sqrt(preset_.read_noise * preset_.read_noise + preset_.shot_noise * i) /
-                             kNoiseScale
-                       : 0.f;
   const bool glare = lighting_->has_sun && preset_.glare > 0.f;
+  const float glare_k = glare ? preset_.glare : 0.f;
   const Eigen::Vector3f sun_body =
       (world_from_body.linear().transpose() * lighting_->sun_dir_world).cast<float>();
+  const float sx = sun_body.x(), sy = sun_body.y(), sz = sun_body.z();
   const float black = preset_.black_level;
+  const float* poly = noise_sigma_poly_;
   const int8_t* noise = noise_->data();
-  for (int v = 0; v < h; ++v) {
+  sc.vblur.resize(3 * size_t(w + 2) + 16);
+  float* vb = sc.vblur.data();
+  for (int v = v0; v < v1; ++v) {
     const size_t row0 = size_t(v) * w;
-    const uint8_t* kind = &t.kind[row0];
-    const float* vig = &t.vignette[row0];
-    const float* ray = &t.ray_body[3 * row0];
-    const int8_t* nrow = noise + size_t((v + noise_oy) & (kNoiseRows - 1)) * kNoiseCols;
     uchar* out = bgr_out->ptr<uchar>(v);
-    for (int u = 0; u < w; ++u, out += 3, ray += 3) {
-      if (kind[u] & kOutside) {
-        out[0] = out[1] = out[2] = 0;
-        continue;
+    const int ua = t.span_begin[v], ub = t.span_end[v];
+    std::memset(out, 0, 3 * size_t(ua));
+    std::memset(out + 3 * ub, 0, 3 * size_t(w - ub));
+    if (ua >= ub) continue;
+    // Vertical blur of pixels [ua - 1, ub + 1) into vb; vb[3 * (u - ua + 1) + ch].
+    const uchar* ra = rad_row(v > 0 ? v - 1 : std::min(1, h - 1));
+    const uchar* rb = rad_row(v);
+    const uchar* rc = rad_row(v < h - 1 ? v + 1 : std::max(h - 2, 0));
+    const int ja = 3 * std::max(ua - 1, 0), jb = 3 * std::min(ub + 1, w);
+    float* vbo = vb - 3 * (ua - 1);  // indexed by lane 3u + ch
+    int j = ja;
+#if defined(__SSE2__)
+    {
+      const __m128 w0 = _mm_set1_ps(bw0), w1 = _mm_set1_ps(bw1);
+      const __m128i zero = _mm_setzero_si128();
+      for (; j < jb; j += 16) {
+        const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ra + j));
+        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rb + j));
+        const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rc + j));
+        // a + c in 16 bits, b in 16 bits; then 4 x 4 floats.
+        const __m128i ac_lo = _mm_add_epi16(_mm_unpacklo_epi8(a, zero), _mm_unpacklo_epi8(c, zero));
+        const __m128i ac_hi = _mm_add_epi16(_mm_unpackhi_epi8(a, zero), _mm_unpackhi_epi8(c, zero));
+        const __m128i b_lo = _mm_unpacklo_epi8(b, zero), b_hi = _mm_unpackhi_epi8(b, zero);
+        const __m128i acs[4] = {_mm_unpacklo_epi16(ac_lo, zero), _mm_unpackhi_epi16(ac_lo, zero),
+                                _mm_unpacklo_epi16(ac_hi, zero), _mm_unpackhi_epi16(ac_hi, zero)};
+        const __m128i bs[4] = {_mm_unpacklo_epi16(b_lo, zero), _mm_unpackhi_epi16(b_lo, zero),
+                               _mm_unpacklo_epi16(b_hi, zero), _mm_unpackhi_epi16(b_hi, zero)};
+        for (int q = 0; q < 4; ++q)
+          _mm_storeu_ps(vbo + j + 4 * q,
+                        _mm_add_ps(_mm_mul_ps(w1, _mm_cvtepi32_ps(acs[q])),
+                                   _mm_mul_ps(w0, _mm_cvtepi32_ps(bs[q]))));
       }
-      float g = 0.f;
+    }
+#endif
+    for (; j < jb; ++j) vbo[j] = bw1 * float(int(ra[j]) + int(rc[j])) + bw0 * float(rb[j]);
+    // Reflect at the left and right image borders.
+    for (int ch = 0; ch < 3; ++ch) {
+      if (ua == 0) vbo[-3 + ch] = vbo[3 * std::min(1, w - 1) + ch];
+      if (ub == w) vbo[3 * w + ch] = vbo[3 * std::max(w - 2, 0) + ch];
+    }
+    // Horizontal blur and the sensor, 4 pixels (12 lanes) at a time.
+    const float* vig = &t.vignette[row0];
+    const float* rx = &t.rx[row0];
+    const float* ry = &t.ry[row0];
+    const float* rz = &t.rz[row0];
+    const int8_t* nrow = noise + size_t((v + noise_oy) & (kNoiseRows - 1)) * kNoiseStride;
+    int u = ua;
+#if defined(__SSE2__)
+    {
+      const __m128 w0 = _mm_set1_ps(bw0), w1 = _mm_set1_ps(bw1);
+      const __m128 g0 = _mm_setr_ps(gain[0], gain[1], gain[2], gain[0]);
+      const __m128 g1 = _mm_setr_ps(gain[1], gain[2], gain[0], gain[1]);
+      const __m128 g2 = _mm_setr_ps(gain[2], gain[0], gain[1], gain[2]);
+      const Eigen::Vector3f& gb = preset_.glare_bgr;
+      const __m128 gl0 = _mm_setr_ps(gb[0], gb[1], gb[2], gb[0]);
+      const __m128 gl1 = _mm_setr_ps(gb[1], gb[2], gb[0], gb[1]);
+      const __m128 gl2 = _mm_setr_ps(gb[2], gb[0], gb[1], gb[2]);
+      const __m128 vblack = _mm_set1_ps(black), vzero = _mm_setzero_ps();
+      const __m128 v255 = _mm_set1_ps(255.f), inv255 = _mm_set1_ps(1.f / 255.f);
+      const __m128 p0 = _mm_set1_ps(poly[0]), p1 = _mm_set1_ps(poly[1]);
+      const __m128 p2 = _mm_set1_ps(poly[2]), p3 = _mm_set1_ps(poly[3]);
+      const __m128 vsx = _mm_set1_ps(sx), vsy = _mm_set1_ps(sy), vsz = _mm_set1_ps(sz);
+      const __m128 vgk = _mm_set1_ps(glare_k), q25 = _mm_set1_ps(0.25f), q75 = _mm_set1_ps(0.75f);
+      for (; u + 4 <= ub; u += 4) {
+        const float* c = vbo + 3 * u;
+        __m128 val[3];
+        for (int q = 0; q < 3; ++q)
+          val[q] = _mm_add_ps(
+              _mm_mul_ps(w1, _mm_add_ps(_mm_loadu_ps(c + 4 * q - 3), _mm_loadu_ps(c + 4 * q + 3))),
+              _mm_mul_ps(w0, _mm_loadu_ps(c + 4 * q)));
+        const __m128 vg = _mm_loadu_ps(vig + u);
+        const __m128 vg0 = _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(1, 0, 0, 0));
+        const __m128 vg1 = _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(2, 2, 1, 1));
+        const __m128 vg2 = _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(3, 3, 3, 2));
+        val[0] = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(val[0], g0), vg0), vblack);
+        val[1] = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(val[1], g1), vg1), vblack);
+        val[2] = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(val[2], g2), vg2), vblack);
+        if (glare) {
+          const __m128 cs = _mm_max_ps(
+              vzero, _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(rx + u), vsx),
+                                           _mm_mul_ps(_mm_loadu_ps(ry + u), vsy)),
+                                _mm_mul_ps(_mm_loadu_ps(rz + u), vsz)));
+          const __m128 c2 = _mm_mul_ps(cs, cs), c4 = _mm_mul_ps(c2, c2);
+          const __m128 gv = _mm_mul_ps(
+              vgk, _mm_add_ps(_mm_mul_ps(q25, c2), _mm_mul_ps(q75, _mm_mul_ps(c4, c4))));
+          val[0] = _mm_add_ps(val[0], _mm_mul_ps(_mm_shuffle_ps(gv, gv, _MM_SHUFFLE(1, 0, 0, 0)), gl0));
+          val[1] = _mm_add_ps(val[1], _mm_mul_ps(_mm_shuffle_ps(gv, gv, _MM_SHUFFLE(2, 2, 1, 1)), gl1));
+          val[2] = _mm_add_ps(val[2], _mm_mul_ps(_mm_shuffle_ps(gv, gv, _MM_SHUFFLE(3, 3, 3, 2)), gl2));
+        }
+        // Noise: 12 int8 values to floats.
+        const __m128i n8 = _mm_loadu_si128(
+            reinterpret_cast<const __m128i*>(nrow + ((3 * u + noise_ox) & (kNoiseCols - 1))));
+        const __m128i n16 = _mm_srai_epi16(_mm_unpacklo_epi8(n8, n8), 8);
+        const __m128i n16h = _mm_srai_epi16(_mm_unpackhi_epi8(n8, n8), 8);
+        const __m128 nz[3] = {_mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpacklo_epi16(n16, n16), 16)),
+                              _mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpackhi_epi16(n16, n16), 16)),
+                              _mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpacklo_epi16(n16h, n16h), 16))};
+        __m128i iv[3];
+        for (int q = 0; q < 3; ++q) {
+          const __m128 x = _mm_mul_ps(_mm_min_ps(_mm_max_ps(val[q], vzero), v255), inv255);
+          const __m128 sigma =
+              _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(p3, x), p2), x), p1), x), p0);
+          iv[q] = _mm_cvtps_epi32(_mm_add_ps(val[q], _mm_mul_ps(nz[q], sigma)));
+        }
+        const __m128i bytes = _mm_packus_epi16(_mm_packs_epi32(iv[0], iv[1]), _mm_packs_epi32(iv[2], iv[2]));
+        _mm_storel_epi64(reinterpret_cast<__m128i*>(out + 3 * u), bytes);
+        const int32_t last = _mm_cvtsi128_si32(_mm_srli_si128(bytes, 8));
+        std::memcpy(out + 3 * u + 8, &last, 4);
+      }
+    }
+#endif
+    for (; u < ub; ++u) {
+      float gv = 0.f;
       if (glare) {
-        const float c = std::max(0.f, ray[0] * sun_body.x() + ray[1] * sun_body.y() +
-                                          ray[2] * sun_body.z());
-        const float c2 = c * c, c4 = c2 * c2;
-        g = preset_.glare * (0.25f * c2 + 0.75f * c4 * c4);
+        const float cs = std::max(0.f, rx[u] * sx + ry[u] * sy + rz[u] * sz);
+        const float c2 = cs * cs, c4 = c2 * c2;
+        gv = glare_k * (0.25f * c2 + 0.75f * (c4 * c4));
       }
-      const int nbase = 3 * u + noise_ox;
+      const int8_t* nz = nrow + ((3 * u + noise_ox) & (kNoiseCols - 1));
       for (int ch = 0; ch < 3; ++ch) {
-        float val = out[ch] * gain[ch] * vig[u] + black + g * preset_.glare_bgr[ch];
-        const int vi = std::clamp(int(val), 0, 255);
-        val += nrow[(nbase + ch) & (kNoiseCols - 1)] * sigma_lut[vi];
-        out[ch] = cv::saturate_cast<uchar>(val);
+        const int jj = 3 * u + ch;
+        float val = bw1 * (vbo[jj - 3] + vbo[jj + 3]) + bw0 * vbo[jj];
+        val = val * gain[ch] * vig[u] + black;
+        if (glare) val = val + gv * preset_.glare_bgr[ch];
+        const float x = std::min(std::max(val, 0.f), 255.f) * (1.f / 255.f);
+        const float sigma = ((poly[3] * x + poly[2]) * x + poly[1]) * x + poly[0];
+        const float r = std::nearbyint(val + float(nz[ch]) * sigma);
+        out[jj] = uchar(std::clamp(r, 0.f, 255.f));
       }
+    }
+    if (t.span_holes[v]) {
+      const uint8_t* kind = &t.kind[row0];
+      for (u = ua; u < ub; ++u)
+        if (kind[u] & kOutside) out[3 * u] = out[3 * u + 1] = out[3 * u + 2] = 0;
     }
   }
 }

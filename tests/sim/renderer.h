@@ -69,9 +69,16 @@ class Renderer {
  private:
   struct CameraTables;
   struct Box;
+  struct Region;
   Renderer() = default;
-  void RenderCamera(size_t cam, const Eigen::Isometry3d& world_from_body, int64_t frame_index,
-                    const std::vector<Box>& boxes, cv::Mat* bgr, cv::Mat* labels) const;
+  // The occluders' pixel regions in camera `cam` (their projected bounding boxes).
+  std::vector<Region> CameraRegions(size_t cam, const Eigen::Isometry3d& world_from_body,
+                                    const std::vector<Box>& boxes) const;
+  // Renders rows [v0, v1) of camera `cam`; bands are independent (each recomputes the one
+  // row of radiance on either side that the blur needs), so threads share no pixels.
+  void RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& world_from_body,
+                  int64_t frame_index, const std::vector<Region>& regions, cv::Mat* bgr,
+                  cv::Mat* labels) const;
 
   Rig rig_;
   const World* world_ = nullptr;
@@ -80,6 +87,12 @@ class Renderer {
   std::shared_ptr<const BakedLighting> lighting_;
   std::vector<std::shared_ptr<const CameraTables>> cams_;
   std::shared_ptr<const std::vector<int8_t>> noise_;  // N(0,1) * kNoiseScale texture
+  // The world's labels per cell of 2^kLabelCellShift raster pixels: the label when the
+  // whole cell has it, else kMixedCell (look up the full raster). Far pixels mostly hit a
+  // uniform cell, which keeps the big raster out of the cache.
+  std::shared_ptr<const std::vector<uint8_t>> label_cells_;
+  int label_cell_cols_ = 0;
+  float noise_sigma_poly_[4] = {0.f, 0.f, 0.f, 0.f};  // noise sigma(level), cubic fit
   Eigen::AlignedBox2f ground_area_;                  // bounds within the raster, W
 };
 
