@@ -227,6 +227,7 @@ absl::StatusOr<Dataset> Dataset::Open(const std::string& dir) {
   std::vector<int64_t> stamps;
   auto imu = ReadCsv(fs::path(dir) / "imu.csv", 7, &stamps);
   if (!imu.ok()) return imu.status();
+  if (imu->empty()) return absl::DataLossError(absl::StrCat(dir, ": imu.csv holds no samples (truncated?)"));
   for (size_t i = 0; i < imu->size(); ++i) {
     const auto& r = (*imu)[i];
     ds.imu_.push_back({stamps[i], {r[0], r[1], r[2]}, {r[3], r[4], r[5]}});
@@ -234,6 +235,7 @@ absl::StatusOr<Dataset> Dataset::Open(const std::string& dir) {
   stamps.clear();
   auto wheel = ReadCsv(fs::path(dir) / "wheel.csv", 5, &stamps);
   if (!wheel.ok()) return wheel.status();
+  if (wheel->empty()) return absl::DataLossError(absl::StrCat(dir, ": wheel.csv holds no samples (truncated?)"));
   for (size_t i = 0; i < wheel->size(); ++i) {
     const auto& r = (*wheel)[i];
     ds.wheel_.push_back({stamps[i], {r[0], r[1], r[2], r[3]}});
