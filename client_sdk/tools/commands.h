@@ -19,6 +19,9 @@ void RegisterEvalMappingCommands(CLI::App* eval);
 
 void RegisterLocalizationCommands(CLI::App& app);  // `gtmap` and `localize` (cmd_localize.cc)
 
+// Registers `calib` and attaches `eval calib` to the `eval` parent (cmd_calib.cc).
+void RegisterCalibCommands(CLI::App& app, CLI::App* eval);
+
 // Exit code a subcommand callback reports through CLI::RuntimeError.
 inline constexpr int kExitFailure = 1;
 

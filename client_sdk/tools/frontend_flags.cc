@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <iostream>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 
 namespace lessmap::tools {
 
@@ -16,9 +18,16 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
   cmd->add_option("--min-confidence", flags->min_confidence,
                   "eq. (4) confidence below which a bird's-eye cell is unknown")
       ->check(CLI::Range(0.0, 1.0));
+  cmd->add_flag("--self-calibrate,!--no-self-calibrate", flags->self_calibrate,
+                "refine the camera rotations from the first driving frames (default on)");
+  cmd->add_option("--calib-frames", flags->calib_frames, "frames for --self-calibrate")
+      ->check(CLI::Range(10, 2000));
 }
 
-absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags) {
+namespace {
+
+absl::StatusOr<FrontEnd> MakeFrontEndForRig(const Dataset& dataset, const Rig& rig,
+                                            const FrontEndFlags& flags) {
   SegmenterOptions so;
   so.name = flags.segmenter;
   so.dataset_dir = dataset.dir();
@@ -31,7 +40,48 @@ absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlag
   FrontEndOptions options;
   options.grid.cell_m = flags.cell_m;
   if (flags.min_confidence >= 0.0) options.stitch.min_confidence = flags.min_confidence;
-  return FrontEnd::Create(dataset.rig(), options, std::move(*segmenter));
+  return FrontEnd::Create(rig, options, std::move(*segmenter));
+}
+
+}  // namespace
+
+absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
+                                                        const FrontEndFlags& flags, int max_frames) {
+  auto fe = MakeFrontEndForRig(dataset, dataset.rig(), flags);
+  if (!fe.ok()) return fe.status();
+  ExtrinsicRefinementOptions options;
+  options.max_frames = max_frames;
+  const std::vector<size_t> selected =
+      SelectCalibrationFrames(dataset.frame_timestamps(), dataset.wheel(), options);
+  std::vector<CalibrationFrame> frames;
+  frames.reserve(selected.size());
+  for (size_t i : selected) {
+    auto images = LoadFrameImages(dataset, i);
+    if (!images.ok()) return images.status();
+    auto features = fe->Process(*images, dataset.frame_timestamps()[i]);
+    if (!features.ok()) return features.status();
+    frames.push_back(MakeCalibrationFrame(*features, fe->stitcher()));
+    if (frames.size() % 20 == 0)
+      std::cerr << "\rself-calibration: frame " << frames.size() << "/" << selected.size() << std::flush;
+  }
+  std::cerr << "\r";
+  return RefineExtrinsics(dataset.rig(), frames, dataset.imu(), dataset.wheel(), options);
+}
+
+std::string CalibrationSummary(const ExtrinsicRefinementResult& r) {
+  std::string s = absl::StrCat("self-calibration ", CalibrationQualityName(r.quality), ": ", r.message,
+                               absl::StrFormat(", %.1f s; correction", r.solve_seconds));
+  for (const CameraCorrection& c : r.cameras)
+    absl::StrAppend(&s, absl::StrFormat(" %s %.2f deg%s", c.name, c.angle_deg, c.estimated ? "" : " (held)"));
+  return s;
+}
+
+absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags) {
+  if (!flags.self_calibrate) return MakeFrontEndForRig(dataset, dataset.rig(), flags);
+  auto calib = SelfCalibrate(dataset, flags, flags.calib_frames);
+  if (!calib.ok()) return calib.status();
+  std::cerr << CalibrationSummary(*calib) << "\n";
+  return MakeFrontEndForRig(dataset, calib->rig, flags);
 }
 
 absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, size_t frame) {

@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "absl/status/statusor.h"
+#include "client_sdk/calibration/extrinsic_refinement.h"
 #include "common/frontend/front_end.h"
 #include "common/io/dataset.h"
 
@@ -16,13 +17,28 @@ struct FrontEndFlags {
   std::string model_path;  // ONNX model for --segmenter dnn
   double cell_m = 0.025;
   double min_confidence = -1.0;  // < 0: the front end's default
+  // Extrinsic self-calibration (client_sdk/calibration) from the data set's first driving
+  // frames before the front end is built; the written rig is kept when it does not clearly
+  // improve consistency.
+  bool self_calibrate = true;
+  int calib_frames = ExtrinsicRefinementOptions{}.max_frames;
 };
 
-// Adds --segmenter, --model, --cell and --min-confidence to `cmd`.
+// Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate and
+// --calib-frames to `cmd`.
 void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 
-// Builds the front end for the data set's calibration.
+// Builds the front end for the data set's calibration, refined first by SelfCalibrate()
+// unless flags.self_calibrate is off (one summary line goes to stderr).
 absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags);
+
+// Runs the front end with the written rig on up to `max_frames` driving frames from the start
+// of the data set (standstills skipped) and refines the camera rotations from them. Uses the
+// images, IMU and wheels only, never the ground truth.
+absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
+                                                        const FrontEndFlags& flags, int max_frames);
+// One line: quality, consistency before/after, per-camera correction.
+std::string CalibrationSummary(const ExtrinsicRefinementResult& r);
 
 // Loads the four images of frame `frame`.
 absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, size_t frame);

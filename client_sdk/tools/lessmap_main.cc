@@ -12,7 +12,9 @@ int main(int argc, char** argv) {
   lessmap::tools::RegisterExtractCommand(app);
   lessmap::tools::RegisterMapCommand(app);
   lessmap::tools::RegisterLocalizationCommands(app);
-  lessmap::tools::RegisterEvalMappingCommands(lessmap::tools::RegisterEvalCommand(app));
+  CLI::App* eval = lessmap::tools::RegisterEvalCommand(app);
+  lessmap::tools::RegisterEvalMappingCommands(eval);
+  lessmap::tools::RegisterCalibCommands(app, eval);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
