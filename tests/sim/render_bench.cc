@@ -4,10 +4,14 @@
 //
 //   build/bin/render_bench --benchmark_counters_tabular=true
 //
+// Counters: median_ms (wall time per frame, the budget's figure), min_ms, p90_ms, and
+// cpu_ms (median CPU time of all threads per frame).
+//
 // Arguments: threads (1, 2) and the preset index (PresetNames()).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <vector>
 
 #include <benchmark/benchmark.h>
@@ -68,12 +72,19 @@ void BM_RenderFrame(benchmark::State& state) {
   }
   const auto poses = AislePoses(world);
   std::vector<cv::Mat> bgr, labels;
-  std::vector<double> ms;
+  std::vector<double> ms, cpu_ms;
+  auto process_cpu_ms = [] {
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+  };
   size_t i = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = process_cpu_ms();
     renderer->Render(poses[i % poses.size()], static_cast<int64_t>(i), &bgr, &labels);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    cpu_ms.push_back(process_cpu_ms() - c0);
     benchmark::DoNotOptimize(bgr[0].data);
     ++i;
   }
@@ -81,6 +92,10 @@ void BM_RenderFrame(benchmark::State& state) {
   state.counters["median_ms"] = ms[ms.size() / 2];
   state.counters["min_ms"] = ms.front();  // the least disturbed by other load
   state.counters["p90_ms"] = ms[ms.size() * 9 / 10];
+  // CPU time of all threads per frame: the work, less disturbed by a loaded machine than the
+  // wall time (which includes waiting for a core).
+  std::sort(cpu_ms.begin(), cpu_ms.end());
+  state.counters["cpu_ms"] = cpu_ms[cpu_ms.size() / 2];
   state.counters["frames"] = static_cast<double>(ms.size());
   state.SetLabel(opt.preset);
 }

@@ -26,9 +26,14 @@ constexpr uint8_t kOutside = 0x80;  // outside the image circle: black, kInvalid
 constexpr uint8_t kEgo = 0x40;      // the vehicle's own body: fixed radiance, kOther
 
 constexpr int kNoiseRows = 512, kNoiseCols = 4096;  // powers of two: wrap by mask
-constexpr int kNoiseStride = kNoiseCols + 16;       // a row repeats its first 16 values
+constexpr int kNoiseStride = kNoiseCols + 32;       // a row repeats its first 32 values
 constexpr float kNoiseScale = 24.f;                 // int8 units per standard deviation
 constexpr float kInf = std::numeric_limits<float>::infinity();
+// Ray table entries are fixed point: a ray component times kRayScale as int16 (1.5e-5 rad
+// worst case, 0.006 px), the vignetting gain times kVignetteScale as uint16. Half the
+// bytes of floats: the tables of four cameras are read from memory every frame.
+constexpr float kRayScale = 32767.f;
+constexpr float kVignetteScale = 65535.f;
 
 // Label cells: 8 x 8 raster pixels (16 cm at 2 cm per pixel).
 constexpr int kLabelCellShift = 3;
@@ -86,10 +91,25 @@ inline float SlabHit(const float o[3], const float d[3], const float lo[3], cons
 struct BandScratch {
   std::vector<uchar> radiance;  // (rows + 1) x stride bytes, BGR before optics and sensor
   std::vector<uchar> dummy_labels;  // labels of the halo rows (discarded)
-  std::vector<float> px, py, dz;    // per pixel of one row: ground point, ray z in W
-  std::vector<float> vblur;         // one row, vertically blurred, 3 floats per pixel
+  // Per pixel of one row: ground point and ray z in W; texel (column, row) in the pixel's
+  // mip level with its bilinear weights packed as (w << 16) | (256 - w); label raster cell.
+  std::vector<float> px, py, dz;
+  std::vector<int32_t> tu, tv, wu, wv, lc, lr;
+  std::vector<uint16_t> vblur;      // one row, vertically blurred, 3 lanes per pixel
   std::vector<float> depth;         // occluder pass: nearest hit per pixel of the band
 };
+
+#if defined(__SSE2__)
+// Four int16 / uint16 values to floats.
+inline __m128 Int16x4ToFloat(const int16_t* p) {
+  const __m128i x = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p));
+  return _mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpacklo_epi16(x, x), 16));
+}
+inline __m128 Uint16x4ToFloat(const uint16_t* p) {
+  const __m128i x = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(p));
+  return _mm_cvtepi32_ps(_mm_unpacklo_epi16(x, _mm_setzero_si128()));
+}
+#endif
 
 BandScratch& Scratch() {
   thread_local BandScratch s;
@@ -100,10 +120,11 @@ BandScratch& Scratch() {
 
 struct Renderer::CameraTables {
   int width = 0, height = 0;
-  std::vector<float> ray_cam;     // 3 floats per pixel, camera frame (accessors only)
-  std::vector<float> rx, ry, rz;  // body-frame rays, one plane per axis
-  std::vector<uint8_t> kind;      // kOutside / kEgo / mip level
-  std::vector<float> vignette;    // optical brightness falloff
+  std::vector<float> ray_cam;       // 3 floats per pixel, camera frame (accessors only)
+  std::vector<float> ray_body;      // 3 floats per pixel, body frame (accessors only)
+  std::vector<int16_t> rx, ry, rz;  // body-frame rays x kRayScale, one plane per axis
+  std::vector<uint8_t> kind;        // kOutside / kEgo / mip level
+  std::vector<uint16_t> vignette;   // optical brightness falloff x kVignetteScale
   std::vector<int> span_begin, span_end;  // per row: pixels [begin, end) hold the circle
   std::vector<uint8_t> span_holes;        // per row: kOutside pixels inside the span
   cv::Mat3b ego_radiance;                 // radiance of ego-body pixels
@@ -219,11 +240,12 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
     t->height = h;
     const size_t n = static_cast<size_t>(w) * h;
     t->ray_cam.resize(3 * n);
+    t->ray_body.resize(3 * n);
     t->rx.resize(n);
     t->ry.resize(n);
     t->rz.resize(n);
     t->kind.assign(n, 0);
-    t->vignette.assign(n, 0.f);
+    t->vignette.assign(n, 0);
     t->ego_radiance = cv::Mat3b(h, w, cv::Vec3b(0, 0, 0));
     const Eigen::Matrix3d rbc = cam.body_from_camera.linear();
     const Eigen::Vector3d cb = cam.body_from_camera.translation();
@@ -243,17 +265,21 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
         const size_t i = static_cast<size_t>(v) * w + u;
         const Eigen::Vector3d rc = cam.model.PixelToRay(Eigen::Vector2d(u, v));
         const Eigen::Vector3d rb = rbc * rc;
-        for (int k = 0; k < 3; ++k) t->ray_cam[3 * i + k] = static_cast<float>(rc[k]);
-        t->rx[i] = static_cast<float>(rb[0]);
-        t->ry[i] = static_cast<float>(rb[1]);
-        t->rz[i] = static_cast<float>(rb[2]);
+        for (int k = 0; k < 3; ++k) {
+          t->ray_cam[3 * i + k] = static_cast<float>(rc[k]);
+          t->ray_body[3 * i + k] = static_cast<float>(rb[k]);
+        }
+        t->rx[i] = static_cast<int16_t>(std::lround(rb[0] * kRayScale));
+        t->ry[i] = static_cast<int16_t>(std::lround(rb[1] * kRayScale));
+        t->rz[i] = static_cast<int16_t>(std::lround(rb[2] * kRayScale));
         const double angle = std::acos(std::clamp(rc.z(), -1.0, 1.0));
         if (angle > circle_angle) {
           t->kind[i] = kOutside;
           continue;
         }
         const double rel = angle / circle_angle;
-        t->vignette[i] = static_cast<float>(1.0 - preset->vignetting * rel * rel);
+        t->vignette[i] = static_cast<uint16_t>(std::lround(
+            std::clamp(1.0 - preset->vignetting * rel * rel, 0.0, 1.0) * kVignetteScale));
         if (options.render_ego_body) {
           const float o[3] = {float(cb.x()), float(cb.y()), float(cb.z())};
           const float d[3] = {float(rb.x()), float(rb.y()), float(rb.z())};
@@ -332,8 +358,8 @@ Eigen::Vector3f Renderer::RayInCamera(size_t cam, int u, int v) const {
 
 Eigen::Vector3f Renderer::RayInBody(size_t cam, int u, int v) const {
   const auto& t = *cams_[cam];
-  const size_t i = size_t(v) * t.width + u;
-  return {t.rx[i], t.ry[i], t.rz[i]};
+  const float* p = &t.ray_body[3 * (size_t(v) * t.width + u)];
+  return {p[0], p[1], p[2]};
 }
 
 bool Renderer::SeesScene(size_t cam, int u, int v) const {
@@ -513,7 +539,8 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
   const CameraTables& t = *cams_[cam];
   const CameraInfo& info = rig_.cameras[cam];
   const int w = t.width, h = t.height;
-  const Eigen::Matrix3f rwb = world_from_body.linear().cast<float>();
+  // W from B, applied to the fixed-point rays (the scale folded in).
+  const Eigen::Matrix3f rwb = (world_from_body.linear() / kRayScale).cast<float>();
   const Eigen::Vector3f cw = (world_from_body * info.body_from_camera.translation()).cast<float>();
   const float r00 = rwb(0, 0), r01 = rwb(0, 1), r02 = rwb(0, 2);
   const float r10 = rwb(1, 0), r11 = rwb(1, 1), r12 = rwb(1, 2);
@@ -552,9 +579,9 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
   BandScratch& sc = Scratch();
   if (sc.radiance.size() < stride * (h1 - h0 + 1)) sc.radiance.resize(stride * (h1 - h0 + 1));
   sc.dummy_labels.resize(w);
-  sc.px.resize(w);
-  sc.py.resize(w);
-  sc.dz.resize(w);
+  for (auto* a : {&sc.px, &sc.py, &sc.dz}) a->resize(w);
+  for (auto* a : {&sc.tu, &sc.tv, &sc.wu, &sc.wv, &sc.lc, &sc.lr}) a->resize(w);
+  const float cols0 = float(lighting_->levels[0].cols), rows0 = float(lighting_->levels[0].rows);
   auto rad_row = [&](int v) { return sc.radiance.data() + size_t(v - h0) * stride; };
   auto lab_row = [&](int v) {
     return v >= v0 && v < v1 ? label_out->ptr<uchar>(v) : sc.dummy_labels.data();
@@ -566,17 +593,16 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
     uchar* out = rad_row(v);
     uchar* lab = lab_row(v);
     const int ua = t.span_begin[v], ub = t.span_end[v];
-    std::memset(out, 0, 3 * size_t(ua));
-    std::memset(out + 3 * ub, 0, 3 * size_t(w - ub));
-    std::memset(lab, uchar(Label::kInvalid), size_t(ua));
-    std::memset(lab + ub, uchar(Label::kInvalid), size_t(w - ub));
     // The rays in W and where they meet the ground plane.
-    const float* rx = &t.rx[row0];
-    const float* ry = &t.ry[row0];
-    const float* rz = &t.rz[row0];
+    const int16_t* rx = &t.rx[row0];
+    const int16_t* ry = &t.ry[row0];
+    const int16_t* rz = &t.rz[row0];
     float* gpx = sc.px.data();
     float* gpy = sc.py.data();
     float* gdz = sc.dz.data();
+    int32_t *gtu = sc.tu.data(), *gtv = sc.tv.data(), *gwu = sc.wu.data(), *gwv = sc.wv.data();
+    int32_t *glc = sc.lc.data(), *glr = sc.lr.data();
+    const uint8_t* kind = &t.kind[row0];
     int u = ua;
 #if defined(__SSE2__)
     {
@@ -584,8 +610,27 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
       const __m128 m10 = _mm_set1_ps(r10), m11 = _mm_set1_ps(r11), m12 = _mm_set1_ps(r12);
       const __m128 m20 = _mm_set1_ps(r20), m21 = _mm_set1_ps(r21), m22 = _mm_set1_ps(r22);
       const __m128 ncz = _mm_set1_ps(-cz), vcx = _mm_set1_ps(cx), vcy = _mm_set1_ps(cy);
+      const __m128 vox = _mm_set1_ps(ox), voy = _mm_set1_ps(oy), vinv = _mm_set1_ps(inv_mpp);
+      const __m128 half = _mm_set1_ps(0.5f), one = _mm_set1_ps(1.f), vzero = _mm_setzero_ps();
+      const __m128 edge = _mm_set1_ps(1.001f), v256 = _mm_set1_ps(256.f);
+      const __m128 vcols = _mm_set1_ps(cols0), vrows = _mm_set1_ps(rows0);
+      const __m128i level_mask = _mm_set1_epi32(kLevelMask), e127 = _mm_set1_epi32(127);
+      const __m128i i256 = _mm_set1_epi32(256), izero = _mm_setzero_si128();
+      // Texel coordinate (clamped to the level), its integer part and packed weights.
+      auto texel = [&](__m128 s0, __m128 scale, __m128 size0, int32_t* ti, int32_t* wi) {
+        const __m128 size = _mm_mul_ps(size0, scale);  // level size: ceil(size0 / 2^l)
+        const __m128 fl = _mm_cvtepi32_ps(_mm_cvttps_epi32(size));
+        const __m128 top = _mm_sub_ps(_mm_add_ps(fl, _mm_and_ps(_mm_cmplt_ps(fl, size), one)), edge);
+        const __m128 sc = _mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_sub_ps(s0, half), scale), vzero), top);
+        const __m128i i = _mm_cvttps_epi32(sc);
+        const __m128i wt = _mm_cvttps_epi32(_mm_mul_ps(_mm_sub_ps(sc, _mm_cvtepi32_ps(i)), v256));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(ti), i);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(wi),
+                         _mm_or_si128(_mm_slli_epi32(wt, 16), _mm_sub_epi32(i256, wt)));
+      };
       for (; u + 4 <= ub; u += 4) {
-        const __m128 x = _mm_loadu_ps(rx + u), y = _mm_loadu_ps(ry + u), z = _mm_loadu_ps(rz + u);
+        const __m128 x = Int16x4ToFloat(rx + u), y = Int16x4ToFloat(ry + u);
+        const __m128 z = Int16x4ToFloat(rz + u);
         const __m128 dx =
             _mm_add_ps(_mm_add_ps(_mm_mul_ps(m00, x), _mm_mul_ps(m01, y)), _mm_mul_ps(m02, z));
         const __m128 dy =
@@ -593,22 +638,50 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
         const __m128 dz =
             _mm_add_ps(_mm_add_ps(_mm_mul_ps(m20, x), _mm_mul_ps(m21, y)), _mm_mul_ps(m22, z));
         const __m128 tg = _mm_div_ps(ncz, dz);
-        _mm_storeu_ps(gpx + u, _mm_add_ps(vcx, _mm_mul_ps(tg, dx)));
-        _mm_storeu_ps(gpy + u, _mm_add_ps(vcy, _mm_mul_ps(tg, dy)));
+        const __m128 px = _mm_add_ps(vcx, _mm_mul_ps(tg, dx));
+        const __m128 py = _mm_add_ps(vcy, _mm_mul_ps(tg, dy));
+        _mm_storeu_ps(gpx + u, px);
+        _mm_storeu_ps(gpy + u, py);
         _mm_storeu_ps(gdz + u, dz);
+        // Level-0 raster coordinates, the label cell, and 2^-level from the kind byte.
+        const __m128 s0u = _mm_mul_ps(_mm_sub_ps(px, vox), vinv);
+        const __m128 s0v = _mm_mul_ps(_mm_sub_ps(py, voy), vinv);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(glc + u), _mm_cvttps_epi32(s0u));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(glr + u), _mm_cvttps_epi32(s0v));
+        int32_t k4;
+        std::memcpy(&k4, kind + u, 4);
+        const __m128i lvl = _mm_and_si128(
+            _mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(k4), izero), izero), level_mask);
+        const __m128 scale = _mm_castsi128_ps(_mm_slli_epi32(_mm_sub_epi32(e127, lvl), 23));
+        texel(s0u, scale, vcols, gtu + u, gwu + u);
+        texel(s0v, scale, vrows, gtv + u, gwv + u);
       }
     }
 #endif
     for (; u < ub; ++u) {
-      const float dx = r00 * rx[u] + r01 * ry[u] + r02 * rz[u];
-      const float dy = r10 * rx[u] + r11 * ry[u] + r12 * rz[u];
-      const float dz = r20 * rx[u] + r21 * ry[u] + r22 * rz[u];
+      const float x = rx[u], y = ry[u], z = rz[u];
+      const float dx = r00 * x + r01 * y + r02 * z;
+      const float dy = r10 * x + r11 * y + r12 * z;
+      const float dz = r20 * x + r21 * y + r22 * z;
       const float tg = -cz / dz;
-      gpx[u] = cx + tg * dx;
-      gpy[u] = cy + tg * dy;
+      const float px = cx + tg * dx, py = cy + tg * dy;
+      gpx[u] = px;
+      gpy[u] = py;
       gdz[u] = dz;
+      const float s0u = (px - ox) * inv_mpp, s0v = (py - oy) * inv_mpp;
+      glc[u] = int(s0u);
+      glr[u] = int(s0v);
+      const float scale = 1.f / float(1 << (kind[u] & kLevelMask));
+      auto texel = [&](float s0, float size0, int32_t* ti, int32_t* wi) {
+        const float top = std::ceil(size0 * scale) - 1.001f;
+        const float sc = std::min(std::max((s0 - 0.5f) * scale, 0.f), top);
+        const int i = int(sc), wt = int((sc - float(i)) * 256.f);
+        *ti = i;
+        *wi = (wt << 16) | (256 - wt);
+      };
+      texel(s0u, cols0, gtu + u, gwu + u);
+      texel(s0v, rows0, gtv + u, gwv + u);
     }
-    const uint8_t* kind = &t.kind[row0];
     const cv::Vec3b* ego = t.ego_radiance[v];
     for (u = ua; u < ub; ++u) {
       uchar* o = out + 3 * u;
@@ -639,22 +712,49 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
         continue;
       }
       const Level& L = lv[kd & kLevelMask];
-      const float su = std::clamp(px * L.scale + L.offx, 0.f, L.umax);
-      const float sv = std::clamp(py * L.scale + L.offy, 0.f, L.vmax);
-      const int iu = int(su), iv = int(sv);
-      const float fu = su - iu, fv = sv - iv;
-      const uchar* p0 = L.data + iv * L.step + iu * 3;
+      const uchar* p0 = L.data + size_t(gtv[u]) * L.step + size_t(gtu[u]) * 3;
       const uchar* p1 = p0 + L.step;
-      for (int ch = 0; ch < 3; ++ch) {
-        const float top = p0[ch] + fu * (p0[3 + ch] - p0[ch]);
-        const float bot = p1[ch] + fu * (p1[3 + ch] - p1[ch]);
-        o[ch] = uchar(top + fv * (bot - top) + 0.5f);
+#if defined(__SSE2__)
+      {
+        // Three channels at once: left/right texels interleaved in 16-bit lanes, weighted by
+        // madd. [p + 2, p + 6) holds the right texel in its top three bytes, so no load
+        // reaches past the texel pair. The 4-byte store spills one byte into the next pixel,
+        // written after this one (or into the row padding).
+        const __m128i zero = _mm_setzero_si128(), round = _mm_set1_epi32(128);
+        auto pair = [&](const uchar* p) {
+          int32_t l, r;
+          std::memcpy(&l, p, 4);
+          std::memcpy(&r, p + 2, 4);
+          return _mm_unpacklo_epi16(
+              _mm_unpacklo_epi8(_mm_cvtsi32_si128(l), zero),
+              _mm_unpacklo_epi8(_mm_cvtsi32_si128(int32_t(uint32_t(r) >> 8)), zero));
+        };
+        const __m128i wu = _mm_shuffle_epi32(_mm_cvtsi32_si128(gwu[u]), 0);
+        const __m128i wv = _mm_shuffle_epi32(_mm_cvtsi32_si128(gwv[u]), 0);
+        const __m128i top = _mm_srai_epi32(_mm_add_epi32(_mm_madd_epi16(pair(p0), wu), round), 8);
+        const __m128i bot = _mm_srai_epi32(_mm_add_epi32(_mm_madd_epi16(pair(p1), wu), round), 8);
+        const __m128i tb = _mm_packs_epi32(top, bot);
+        const __m128i mix = _mm_srai_epi32(
+            _mm_add_epi32(_mm_madd_epi16(_mm_unpacklo_epi16(tb, _mm_srli_si128(tb, 8)), wv), round), 8);
+        const __m128i m16 = _mm_packs_epi32(mix, mix);
+        const int32_t bgr = _mm_cvtsi128_si32(_mm_packus_epi16(m16, m16));
+        std::memcpy(o, &bgr, 4);
       }
+#else
+      {
+        const int wx = gwu[u] >> 16, wy = gwv[u] >> 16;
+        for (int ch = 0; ch < 3; ++ch) {
+          const int top = (p0[ch] * (256 - wx) + p0[3 + ch] * wx + 128) >> 8;
+          const int bot = (p1[ch] * (256 - wx) + p1[3 + ch] * wx + 128) >> 8;
+          o[ch] = uchar((top * (256 - wy) + bot * wy + 128) >> 8);
+        }
+      }
+#endif
       const float hx = px - cx, hy = py - cy;
       if (hx * hx + hy * hy > range2) {
         lab[u] = uchar(Label::kInvalid);
       } else {
-        const int lc = int((px - ox) * inv_mpp), lr = int((py - oy) * inv_mpp);
+        const int lc = glc[u], lr = glr[u];
         if (lc >= 0 && lr >= 0 && lc < wl_cols && lr < wl_rows) {
           uchar c = cells[size_t(lr >> kLabelCellShift) * cell_cols + (lc >> kLabelCellShift)];
           if (c == kMixedCell) c = wl_data[size_t(lr) * wl_step + lc];
@@ -664,6 +764,10 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
         }
       }
     }
+    std::memset(out, 0, 3 * size_t(ua));
+    std::memset(out + 3 * ub, 0, 3 * size_t(w - ub));
+    std::memset(lab, uchar(Label::kInvalid), size_t(ua));
+    std::memset(lab + ub, uchar(Label::kInvalid), size_t(w - ub));
   }
 
   // Pass 2: occluders, inside each one's projected bounding box, nearest hit wins.
@@ -675,7 +779,8 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
       for (int v = std::max(rg.v0, h0); v <= std::min(rg.v1, h1 - 1); ++v)
         for (int u = rg.u0; u <= rg.u1; ++u) {
           const size_t i = size_t(v) * w + u;
-          const float dz = r20 * t.rx[i] + r21 * t.ry[i] + r22 * t.rz[i];
+          const float x = t.rx[i], y = t.ry[i], z = t.rz[i];
+          const float dz = r20 * x + r21 * y + r22 * z;
           depth[i] = dz < -1e-4f ? -cz / dz : kInf;
         }
     for (const Region& rg : regions) {
@@ -712,26 +817,32 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
 
   // Pass 3: optics (3 x 3 Gaussian blur, reflected at the image border) then the sensor:
   // gain, vignetting, glare, noise. out = blur(radiance) * gain * vig + black + glare + n.
+  // The blur runs in 16-bit fixed point: vertically in 1/128 levels (weights kq1, kq0 in
+  // 1/128), horizontally keeping 1/128 levels (weights hq1, hq0 in 1/65536).
   const float blur_e =
       preset_.blur_sigma_px > 0.f
           ? std::exp(-1.f / (2.f * preset_.blur_sigma_px * preset_.blur_sigma_px))
           : 0.f;
-  const float bw1 = blur_e / (1.f + 2.f * blur_e), bw0 = 1.f / (1.f + 2.f * blur_e);
+  const float bw1 = blur_e / (1.f + 2.f * blur_e);
+  const int kq1 = int(std::lround(bw1 * 128.f)), kq0 = 128 - 2 * kq1;
+  const int hq1 = int(std::lround(bw1 * 65536.f)), hq0 = std::min(65535, 65536 - 2 * hq1);
   const uint64_t fh = SplitMix(options_.seed * 1315423911ull ^ SplitMix(frame_index * 4 + cam));
   const float flicker = 1.f + 0.01f * (float((fh >> 40) & 0xFFFF) / 65535.f - 0.5f) * 2.f;
-  const Eigen::Vector3f gain = t.exposure_bgr * flicker;
+  const Eigen::Vector3f gain = t.exposure_bgr * flicker * (1.f / 128.f);  // per 1/128 level
   const int noise_oy = int((fh >> 8) & (kNoiseRows - 1));
   const int noise_ox = int((fh >> 20) & (kNoiseCols - 1));
   const bool glare = lighting_->has_sun && preset_.glare > 0.f;
   const float glare_k = glare ? preset_.glare : 0.f;
   const Eigen::Vector3f sun_body =
       (world_from_body.linear().transpose() * lighting_->sun_dir_world).cast<float>();
-  const float sx = sun_body.x(), sy = sun_body.y(), sz = sun_body.z();
+  // Towards the sun in B, per fixed-point ray unit.
+  const float sx = sun_body.x() / kRayScale, sy = sun_body.y() / kRayScale;
+  const float sz = sun_body.z() / kRayScale;
   const float black = preset_.black_level;
   const float* poly = noise_sigma_poly_;
   const int8_t* noise = noise_->data();
-  sc.vblur.resize(3 * size_t(w + 2) + 16);
-  float* vb = sc.vblur.data();
+  sc.vblur.resize(3 * size_t(w + 2) + 32);
+  uint16_t* vb = sc.vblur.data();
   for (int v = v0; v < v1; ++v) {
     const size_t row0 = size_t(v) * w;
     uchar* out = bgr_out->ptr<uchar>(v);
@@ -744,47 +855,45 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
     const uchar* rb = rad_row(v);
     const uchar* rc = rad_row(v < h - 1 ? v + 1 : std::max(h - 2, 0));
     const int ja = 3 * std::max(ua - 1, 0), jb = 3 * std::min(ub + 1, w);
-    float* vbo = vb - 3 * (ua - 1);  // indexed by lane 3u + ch
+    uint16_t* vbo = vb - 3 * (ua - 1);  // indexed by lane 3u + ch
     int j = ja;
 #if defined(__SSE2__)
     {
-      const __m128 w0 = _mm_set1_ps(bw0), w1 = _mm_set1_ps(bw1);
+      const __m128i k0 = _mm_set1_epi16(int16_t(kq0)), k1 = _mm_set1_epi16(int16_t(kq1));
       const __m128i zero = _mm_setzero_si128();
       for (; j < jb; j += 16) {
         const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ra + j));
         const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rb + j));
         const __m128i c = _mm_loadu_si128(reinterpret_cast<const __m128i*>(rc + j));
-        // a + c in 16 bits, b in 16 bits; then 4 x 4 floats.
-        const __m128i ac_lo = _mm_add_epi16(_mm_unpacklo_epi8(a, zero), _mm_unpacklo_epi8(c, zero));
-        const __m128i ac_hi = _mm_add_epi16(_mm_unpackhi_epi8(a, zero), _mm_unpackhi_epi8(c, zero));
-        const __m128i b_lo = _mm_unpacklo_epi8(b, zero), b_hi = _mm_unpackhi_epi8(b, zero);
-        const __m128i acs[4] = {_mm_unpacklo_epi16(ac_lo, zero), _mm_unpackhi_epi16(ac_lo, zero),
-                                _mm_unpacklo_epi16(ac_hi, zero), _mm_unpackhi_epi16(ac_hi, zero)};
-        const __m128i bs[4] = {_mm_unpacklo_epi16(b_lo, zero), _mm_unpackhi_epi16(b_lo, zero),
-                               _mm_unpacklo_epi16(b_hi, zero), _mm_unpackhi_epi16(b_hi, zero)};
-        for (int q = 0; q < 4; ++q)
-          _mm_storeu_ps(vbo + j + 4 * q,
-                        _mm_add_ps(_mm_mul_ps(w1, _mm_cvtepi32_ps(acs[q])),
-                                   _mm_mul_ps(w0, _mm_cvtepi32_ps(bs[q]))));
+        const __m128i lo = _mm_add_epi16(
+            _mm_mullo_epi16(k1, _mm_add_epi16(_mm_unpacklo_epi8(a, zero), _mm_unpacklo_epi8(c, zero))),
+            _mm_mullo_epi16(k0, _mm_unpacklo_epi8(b, zero)));
+        const __m128i hi = _mm_add_epi16(
+            _mm_mullo_epi16(k1, _mm_add_epi16(_mm_unpackhi_epi8(a, zero), _mm_unpackhi_epi8(c, zero))),
+            _mm_mullo_epi16(k0, _mm_unpackhi_epi8(b, zero)));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(vbo + j), lo);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(vbo + j + 8), hi);
       }
     }
 #endif
-    for (; j < jb; ++j) vbo[j] = bw1 * float(int(ra[j]) + int(rc[j])) + bw0 * float(rb[j]);
+    for (; j < jb; ++j) vbo[j] = uint16_t(kq1 * (ra[j] + rc[j]) + kq0 * rb[j]);
     // Reflect at the left and right image borders.
     for (int ch = 0; ch < 3; ++ch) {
       if (ua == 0) vbo[-3 + ch] = vbo[3 * std::min(1, w - 1) + ch];
       if (ub == w) vbo[3 * w + ch] = vbo[3 * std::max(w - 2, 0) + ch];
     }
-    // Horizontal blur and the sensor, 4 pixels (12 lanes) at a time.
-    const float* vig = &t.vignette[row0];
-    const float* rx = &t.rx[row0];
-    const float* ry = &t.ry[row0];
-    const float* rz = &t.rz[row0];
+    // Horizontal blur and the sensor, 8 pixels (24 lanes) at a time.
+    const uint16_t* vig = &t.vignette[row0];
+    const int16_t* rx = &t.rx[row0];
+    const int16_t* ry = &t.ry[row0];
+    const int16_t* rz = &t.rz[row0];
     const int8_t* nrow = noise + size_t((v + noise_oy) & (kNoiseRows - 1)) * kNoiseStride;
     int u = ua;
 #if defined(__SSE2__)
     {
-      const __m128 w0 = _mm_set1_ps(bw0), w1 = _mm_set1_ps(bw1);
+      const __m128i h0q = _mm_set1_epi16(int16_t(uint16_t(hq0)));
+      const __m128i h1q = _mm_set1_epi16(int16_t(uint16_t(hq1)));
+      const __m128i zero = _mm_setzero_si128();
       const __m128 g0 = _mm_setr_ps(gain[0], gain[1], gain[2], gain[0]);
       const __m128 g1 = _mm_setr_ps(gain[1], gain[2], gain[0], gain[1]);
       const __m128 g2 = _mm_setr_ps(gain[2], gain[0], gain[1], gain[2]);
@@ -797,67 +906,89 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
       const __m128 p0 = _mm_set1_ps(poly[0]), p1 = _mm_set1_ps(poly[1]);
       const __m128 p2 = _mm_set1_ps(poly[2]), p3 = _mm_set1_ps(poly[3]);
       const __m128 vsx = _mm_set1_ps(sx), vsy = _mm_set1_ps(sy), vsz = _mm_set1_ps(sz);
+      const __m128 inv_vig = _mm_set1_ps(1.f / kVignetteScale);
       const __m128 vgk = _mm_set1_ps(glare_k), q25 = _mm_set1_ps(0.25f), q75 = _mm_set1_ps(0.75f);
-      for (; u + 4 <= ub; u += 4) {
-        const float* c = vbo + 3 * u;
-        __m128 val[3];
-        for (int q = 0; q < 3; ++q)
-          val[q] = _mm_add_ps(
-              _mm_mul_ps(w1, _mm_add_ps(_mm_loadu_ps(c + 4 * q - 3), _mm_loadu_ps(c + 4 * q + 3))),
-              _mm_mul_ps(w0, _mm_loadu_ps(c + 4 * q)));
-        const __m128 vg = _mm_loadu_ps(vig + u);
-        const __m128 vg0 = _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(1, 0, 0, 0));
-        const __m128 vg1 = _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(2, 2, 1, 1));
-        const __m128 vg2 = _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(3, 3, 3, 2));
-        val[0] = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(val[0], g0), vg0), vblack);
-        val[1] = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(val[1], g1), vg1), vblack);
-        val[2] = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(val[2], g2), vg2), vblack);
-        if (glare) {
-          const __m128 cs = _mm_max_ps(
-              vzero, _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_loadu_ps(rx + u), vsx),
-                                           _mm_mul_ps(_mm_loadu_ps(ry + u), vsy)),
-                                _mm_mul_ps(_mm_loadu_ps(rz + u), vsz)));
-          const __m128 c2 = _mm_mul_ps(cs, cs), c4 = _mm_mul_ps(c2, c2);
-          const __m128 gv = _mm_mul_ps(
-              vgk, _mm_add_ps(_mm_mul_ps(q25, c2), _mm_mul_ps(q75, _mm_mul_ps(c4, c4))));
-          val[0] = _mm_add_ps(val[0], _mm_mul_ps(_mm_shuffle_ps(gv, gv, _MM_SHUFFLE(1, 0, 0, 0)), gl0));
-          val[1] = _mm_add_ps(val[1], _mm_mul_ps(_mm_shuffle_ps(gv, gv, _MM_SHUFFLE(2, 2, 1, 1)), gl1));
-          val[2] = _mm_add_ps(val[2], _mm_mul_ps(_mm_shuffle_ps(gv, gv, _MM_SHUFFLE(3, 3, 3, 2)), gl2));
-        }
-        // Noise: 12 int8 values to floats.
-        const __m128i n8 = _mm_loadu_si128(
-            reinterpret_cast<const __m128i*>(nrow + ((3 * u + noise_ox) & (kNoiseCols - 1))));
-        const __m128i n16 = _mm_srai_epi16(_mm_unpacklo_epi8(n8, n8), 8);
-        const __m128i n16h = _mm_srai_epi16(_mm_unpackhi_epi8(n8, n8), 8);
-        const __m128 nz[3] = {_mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpacklo_epi16(n16, n16), 16)),
-                              _mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpackhi_epi16(n16, n16), 16)),
-                              _mm_cvtepi32_ps(_mm_srai_epi32(_mm_unpacklo_epi16(n16h, n16h), 16))};
-        __m128i iv[3];
+      for (; u + 8 <= ub; u += 8) {
+        // Horizontal blur: 3 x 8 lanes in 1/128 levels, then 6 x 4 floats.
+        const uint16_t* c = vbo + 3 * u;
+        __m128 val[6];
         for (int q = 0; q < 3; ++q) {
-          const __m128 x = _mm_mul_ps(_mm_min_ps(_mm_max_ps(val[q], vzero), v255), inv255);
-          const __m128 sigma =
-              _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(p3, x), p2), x), p1), x), p0);
-          iv[q] = _mm_cvtps_epi32(_mm_add_ps(val[q], _mm_mul_ps(nz[q], sigma)));
+          const __m128i side =
+              _mm_add_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c + 8 * q - 3)),
+                            _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + 8 * q + 3)));
+          const __m128i mid = _mm_loadu_si128(reinterpret_cast<const __m128i*>(c + 8 * q));
+          const __m128i hb = _mm_add_epi16(_mm_mulhi_epu16(side, h1q), _mm_mulhi_epu16(mid, h0q));
+          val[2 * q] = _mm_cvtepi32_ps(_mm_unpacklo_epi16(hb, zero));
+          val[2 * q + 1] = _mm_cvtepi32_ps(_mm_unpackhi_epi16(hb, zero));
         }
-        const __m128i bytes = _mm_packus_epi16(_mm_packs_epi32(iv[0], iv[1]), _mm_packs_epi32(iv[2], iv[2]));
-        _mm_storel_epi64(reinterpret_cast<__m128i*>(out + 3 * u), bytes);
-        const int32_t last = _mm_cvtsi128_si32(_mm_srli_si128(bytes, 8));
-        std::memcpy(out + 3 * u + 8, &last, 4);
+        const __m128 gains[3] = {g0, g1, g2}, glares[3] = {gl0, gl1, gl2};
+        __m128 gv[2] = {vzero, vzero};
+        if (glare) {
+          for (int k = 0; k < 2; ++k) {
+            const __m128 cs = _mm_max_ps(
+                vzero, _mm_add_ps(_mm_add_ps(_mm_mul_ps(Int16x4ToFloat(rx + u + 4 * k), vsx),
+                                             _mm_mul_ps(Int16x4ToFloat(ry + u + 4 * k), vsy)),
+                                  _mm_mul_ps(Int16x4ToFloat(rz + u + 4 * k), vsz)));
+            const __m128 c2 = _mm_mul_ps(cs, cs), c4 = _mm_mul_ps(c2, c2);
+            gv[k] = _mm_mul_ps(vgk,
+                               _mm_add_ps(_mm_mul_ps(q25, c2), _mm_mul_ps(q75, _mm_mul_ps(c4, c4))));
+          }
+        }
+        for (int k = 0; k < 2; ++k) {
+          // Pixel values (vignetting, glare) spread to the lanes [p0 p0 p0 p1] [p1 p1 p2 p2]
+          // [p2 p3 p3 p3].
+          const __m128 vg = _mm_mul_ps(Uint16x4ToFloat(vig + u + 4 * k), inv_vig);
+          const __m128 vgs[3] = {_mm_shuffle_ps(vg, vg, _MM_SHUFFLE(1, 0, 0, 0)),
+                                 _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(2, 2, 1, 1)),
+                                 _mm_shuffle_ps(vg, vg, _MM_SHUFFLE(3, 3, 3, 2))};
+          const __m128 gls[3] = {_mm_shuffle_ps(gv[k], gv[k], _MM_SHUFFLE(1, 0, 0, 0)),
+                                 _mm_shuffle_ps(gv[k], gv[k], _MM_SHUFFLE(2, 2, 1, 1)),
+                                 _mm_shuffle_ps(gv[k], gv[k], _MM_SHUFFLE(3, 3, 3, 2))};
+          for (int q = 0; q < 3; ++q) {
+            __m128& x = val[3 * k + q];
+            x = _mm_add_ps(_mm_mul_ps(_mm_mul_ps(x, gains[q]), vgs[q]), vblack);
+            if (glare) x = _mm_add_ps(x, _mm_mul_ps(gls[q], glares[q]));
+          }
+        }
+        // Noise: 24 int8 values, sigma from the signal level.
+        const int8_t* np = nrow + ((3 * u + noise_ox) & (kNoiseCols - 1));
+        const __m128i na = _mm_loadu_si128(reinterpret_cast<const __m128i*>(np));
+        const __m128i nb = _mm_loadl_epi64(reinterpret_cast<const __m128i*>(np + 16));
+        const __m128i n16[3] = {_mm_srai_epi16(_mm_unpacklo_epi8(na, na), 8),
+                                _mm_srai_epi16(_mm_unpackhi_epi8(na, na), 8),
+                                _mm_srai_epi16(_mm_unpacklo_epi8(nb, nb), 8)};
+        __m128i iv[6];
+        for (int q = 0; q < 6; ++q) {
+          const __m128i n32 = (q & 1) ? _mm_unpackhi_epi16(n16[q / 2], n16[q / 2])
+                                      : _mm_unpacklo_epi16(n16[q / 2], n16[q / 2]);
+          const __m128 nz = _mm_cvtepi32_ps(_mm_srai_epi32(n32, 16));
+          const __m128 x = _mm_mul_ps(_mm_min_ps(_mm_max_ps(val[q], vzero), v255), inv255);
+          const __m128 sigma = _mm_add_ps(
+              _mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(p3, x), p2), x), p1), x), p0);
+          iv[q] = _mm_cvtps_epi32(_mm_add_ps(val[q], _mm_mul_ps(nz, sigma)));
+        }
+        const __m128i b16 = _mm_packus_epi16(_mm_packs_epi32(iv[0], iv[1]),
+                                             _mm_packs_epi32(iv[2], iv[3]));
+        const __m128i b8 = _mm_packus_epi16(_mm_packs_epi32(iv[4], iv[5]), zero);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 3 * u), b16);
+        _mm_storel_epi64(reinterpret_cast<__m128i*>(out + 3 * u + 16), b8);
       }
     }
 #endif
     for (; u < ub; ++u) {
       float gv = 0.f;
       if (glare) {
-        const float cs = std::max(0.f, rx[u] * sx + ry[u] * sy + rz[u] * sz);
+        const float cs =
+            std::max(0.f, float(rx[u]) * sx + float(ry[u]) * sy + float(rz[u]) * sz);
         const float c2 = cs * cs, c4 = c2 * c2;
         gv = glare_k * (0.25f * c2 + 0.75f * (c4 * c4));
       }
       const int8_t* nz = nrow + ((3 * u + noise_ox) & (kNoiseCols - 1));
       for (int ch = 0; ch < 3; ++ch) {
         const int jj = 3 * u + ch;
-        float val = bw1 * (vbo[jj - 3] + vbo[jj + 3]) + bw0 * vbo[jj];
-        val = val * gain[ch] * vig[u] + black;
+        const uint32_t side = uint16_t(vbo[jj - 3] + vbo[jj + 3]);
+        const int hb = int(((side * uint32_t(hq1)) >> 16) + ((uint32_t(vbo[jj]) * uint32_t(hq0)) >> 16));
+        float val = float(hb) * gain[ch] * (float(vig[u]) * (1.f / kVignetteScale)) + black;
         if (glare) val = val + gv * preset_.glare_bgr[ch];
         const float x = std::min(std::max(val, 0.f), 255.f) * (1.f / 255.f);
         const float sigma = ((poly[3] * x + poly[2]) * x + poly[1]) * x + poly[0];
