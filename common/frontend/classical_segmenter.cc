@@ -72,6 +72,16 @@ class ClassicalSegmenter : public Segmenter {
     const int w = OddCells(o_.background_window_m, cell * kDown, 3);
     const cv::Mat se = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(w, w));
     cv::morphologyEx(small_, small_, cv::MORPH_OPEN, se);
+    // The opening keeps a shadow's border as a step, but upsampling ramps it over a coarse
+    // cell and the lit side would stand out as paint: take the brightest background within
+    // one coarse cell (paint is already gone from the opened image). Not near unknown cells:
+    // they were white for the opening, and a stroke along the field of view's border can
+    // survive it there.
+    cv::resize(ctx_.known_mask, small_known_, small_.size(), 0, 0, cv::INTER_AREA);
+    cv::compare(small_known_, 255, small_known_, cv::CMP_EQ);
+    cv::erode(small_known_, small_known_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(w, w)));
+    cv::dilate(small_, small_dilated_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    small_dilated_.copyTo(small_, small_known_);
     cv::resize(small_, background_, grey_.size(), 0, 0, cv::INTER_LINEAR);
 
     // Ground colour of this frame for white balance: mean BGR of the known, dark-enough cells.
@@ -149,7 +159,7 @@ class ClassicalSegmenter : public Segmenter {
   ClassicalSegmenterOptions o_;
   SegmenterContext ctx_;
   cv::Mat unknown_;
-  cv::Mat raw_, peak_, grey_, work_, small_, background_, small_bgr_, small_known_, occluder_, occluder_full_;
+  cv::Mat raw_, peak_, grey_, work_, small_, background_, small_dilated_, small_bgr_, small_known_, occluder_, occluder_full_;
 };
 
 }  // namespace
