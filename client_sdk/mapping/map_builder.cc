@@ -101,6 +101,8 @@ void MapBuilder::DetectLoops(int index) {
     LoopClosureRecord rec;
     rec.from_keyframe = j;
     rec.to_keyframe = index;
+    rec.from_timestamp_ns = c.timestamp_ns;
+    rec.to_timestamp_ns = cur.timestamp_ns;
     // The drift since the candidate bounds how far off the initial guess can be: search a
     // window that grows with the route driven in between.
     const double separation = cur.route_m - c.route_m;
@@ -118,6 +120,7 @@ void MapBuilder::DetectLoops(int index) {
     }
     const RegistrationResult& r = found->registration;
     rec.overlap = found->overlap;  // eq. (7)-(8): how much of this keyframe merges into the candidate
+    rec.from_from_to = r.target_from_source;
     rec.accepted = true;
     loops_.push_back(rec);
     Eigen::Matrix3d cov = r.covariance;

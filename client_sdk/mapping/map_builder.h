@@ -59,6 +59,10 @@ struct MapBuilderOptions {
 
 struct LoopClosureRecord {
   int from_keyframe = 0, to_keyframe = 0;
+  // Keyframe start times (a keyframe's frame is the body frame at its start) and, when
+  // accepted, the registered from_keyframe_from_to_keyframe: what an oracle test checks.
+  int64_t from_timestamp_ns = 0, to_timestamp_ns = 0;
+  SE2 from_from_to;
   double overlap = 0.0;
   bool accepted = false;   // passed registration and overlap tests
   bool rejected_by_graph = false;

@@ -29,3 +29,7 @@ foreach(src ${INTEGRATION_TESTS})
     endif()
   endif()
 endforeach()
+# Loop closure under perceptual aliasing: the SDK's map builder on the bench's synthetic lot.
+if(TARGET integration_mapping_loop_aliasing_test)
+  target_link_libraries(integration_mapping_loop_aliasing_test PRIVATE lessmap::sdk lessmap::bench)
+endif()
