@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Eigenvalues>
+
 #include "client_sdk/mapping/pose_graph.h"
 #include "common/registration/alignment_search.h"
 
@@ -24,6 +26,7 @@ Localizer::Localizer(MapSource* map, LocalizerOptions options)
 void Localizer::SetInitialHint(const SE2& hint) {
   hint_ = hint;
   initialized_ = false;
+  candidate_.reset();
   window_.clear();
 }
 
@@ -58,6 +61,84 @@ std::optional<SE2> Localizer::SearchInitialPose(const FrameFeatures& frame, cons
   return found->registration.target_from_source;
 }
 
+bool Localizer::Constrained(const RegistrationResult& r) const {
+  if (!r.converged || r.degenerate || r.information.determinant() <= 0.0) return false;
+  const Eigen::Matrix3d cov = r.information.inverse();
+  const double max_var = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov.topLeftCorner<2, 2>())
+                             .eigenvalues()
+                             .maxCoeff();
+  return std::sqrt(std::max(0.0, max_var)) <= options_.init_max_sigma_m;
+}
+
+absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& frame,
+                                                         const OdometryResult& odom) {
+  LocalizationResult out;
+  out.timestamp_ns = frame.timestamp_ns;
+  out.status = LocalizationStatus::kInitializing;
+  if (!hint_) return out;
+  out.world_from_body = *hint_;
+  RegistrationResult r;
+  double overlap = 0.0;
+  if (!candidate_) {
+    absl::Status st = RefreshMap(hint_->translation());
+    if (!st.ok()) return st;
+    const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, *hint_,
+                                       options_.init_search, options_.registration);
+    if (!found) return out;
+    r = found->registration;
+    overlap = found->overlap;
+    candidate_wait_m_ = 0.0;
+  } else {
+    // Follow the candidate with the odometry and register again without a prior: the
+    // directions this view observes are corrected, an unobservable one keeps the guess.
+    const SE2 rel = candidate_odom_.inverse() * odom.odom_from_body;
+    const SE2 predicted = *candidate_ * rel;
+    candidate_wait_m_ += rel.translation().norm();
+    absl::Status st = RefreshMap(predicted.translation());
+    if (!st.ok()) return st;
+    r = target_.empty() ? RegistrationResult{} : RegisterToMap(frame, predicted, nullptr, &overlap);
+    const SE2 corr = predicted.inverse() * r.target_from_source;
+    if (!r.converged || overlap < options_.min_overlap ||
+        corr.translation().norm() > options_.max_correction_m ||
+        std::abs(corr.yaw()) > options_.max_correction_rad) {
+      // The view does not confirm the candidate: carry it on, or search again once it has
+      // been unconfirmed for as far as the start-up may wait.
+      candidate_ = predicted;
+      candidate_odom_ = odom.odom_from_body;
+      if (candidate_wait_m_ > options_.init_max_wait_m) candidate_.reset();
+      out.world_from_body = predicted;
+      return out;
+    }
+  }
+  candidate_ = r.target_from_source;
+  candidate_odom_ = odom.odom_from_body;
+  out.world_from_body = *candidate_;
+  out.overlap = overlap;
+  out.map_lines = static_cast<int>(target_.lines().size());
+  const bool constrained = Constrained(r);
+  if (!constrained && candidate_wait_m_ <= options_.init_max_wait_m) return out;
+
+  // Start the window at the constrained (or, after waiting, the best available) fix, with
+  // the registration's own covariance so an unobservable direction stays loose.
+  initialized_ = true;
+  Eigen::Matrix3d cov = Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.003 * 0.003).asDiagonal();
+  if (r.information.determinant() > 0) {
+    const Eigen::Vector3d m = options_.min_localization_sigma;
+    cov = Eigen::Matrix3d(r.information.inverse()) +
+          Eigen::Matrix3d(Eigen::Vector3d(m.x() * m.x(), m.y() * m.y(), m.z() * m.z()).asDiagonal());
+  }
+  State s{frame.timestamp_ns, odom.odom_from_body, *candidate_, true, *candidate_, cov};
+  window_.push_back(s);
+  last_odom_ = odom.odom_from_body;
+  last_world_ = *candidate_;
+  since_fix_m_ = 0.0;
+  candidate_.reset();
+  out.covariance = cov;
+  out.status = LocalizationStatus::kLocalized;
+  out.valid = true;
+  return out;
+}
+
 void Localizer::SolveWindow() {
   PoseGraph graph;
   for (const State& s : window_) graph.AddNode(s.world_pose);
@@ -85,31 +166,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   out.timestamp_ns = frame.timestamp_ns;
   const OdometryResult odom = odometry_.ProcessFrame(frame);
 
-  if (!initialized_) {
-    if (!hint_) {
-      out.status = LocalizationStatus::kInitializing;
-      return out;
-    }
-    absl::Status st = RefreshMap(hint_->translation());
-    if (!st.ok()) return st;
-    const std::optional<SE2> pose = SearchInitialPose(frame, *hint_);
-    if (!pose) {
-      out.status = LocalizationStatus::kInitializing;
-      out.world_from_body = *hint_;
-      return out;
-    }
-    initialized_ = true;
-    State s{frame.timestamp_ns, odom.odom_from_body, *pose, true, *pose,
-            Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.003 * 0.003).asDiagonal()};
-    window_.push_back(s);
-    last_odom_ = odom.odom_from_body;
-    last_world_ = *pose;
-    since_fix_m_ = 0.0;
-    out.world_from_body = *pose;
-    out.status = LocalizationStatus::kLocalized;
-    out.valid = true;
-    return out;
-  }
+  if (!initialized_) return Initialize(frame, odom);
 
   // Predict from the last estimate with the odometry increment.
   const SE2 rel = last_odom_.inverse() * odom.odom_from_body;

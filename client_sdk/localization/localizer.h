@@ -45,6 +45,14 @@ struct LocalizerOptions {
   double lost_after_m = 25.0;
   // Initialization search around the hint.
   AlignmentSearchOptions init_search;
+  // Start-up is reported LOCALIZED only once a view constrains every direction: a start view
+  // of parallel lines (an aisle) leaves the along-line position at the search's grid guess.
+  // Until then the candidate rides on the odometry and is re-registered each frame (its
+  // unobservable direction kept), and the status stays INITIALIZING. Constrained: not
+  // degenerate and the largest standard deviation of the fix below `init_max_sigma_m`.
+  double init_max_sigma_m = 0.03;
+  // Still unconstrained after this far: accept the candidate with its (large) covariance.
+  double init_max_wait_m = 15.0;
 };
 
 struct LocalizationResult {
@@ -86,6 +94,10 @@ class Localizer {
   RegistrationResult RegisterToMap(const FrameFeatures& frame, const SE2& initial,
                                    const RegistrationPrior* prior, double* overlap) const;
   std::optional<SE2> SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const;
+  // Start-up with a hint: search (or follow the candidate), then start the window once the
+  // view constrains the pose.
+  absl::StatusOr<LocalizationResult> Initialize(const FrameFeatures& frame, const OdometryResult& odom);
+  bool Constrained(const RegistrationResult& r) const;
   void SolveWindow();
 
   MapSource* map_;
@@ -93,6 +105,11 @@ class Localizer {
   Odometry odometry_;
   std::optional<SE2> hint_;
   bool initialized_ = false;
+  // Start-up candidate waiting for a constraining view (world pose at odometry pose
+  // candidate_odom_), and the distance driven since it was found.
+  std::optional<SE2> candidate_;
+  SE2 candidate_odom_;
+  double candidate_wait_m_ = 0.0;
   std::deque<State> window_;
   SE2 last_odom_;
   SE2 last_world_;

@@ -133,6 +133,9 @@ int Main(int argc, char** argv) {
   app.add_option("--hint-offset", hint_text, "hint = first ground-truth pose + DX m,DY m,DYAW deg")
       ->capture_default_str();
   app.add_option("--max-frames", max_frames, "only the first N frames of each pass (0 = all)");
+  std::string errors_csv;
+  app.add_option("--errors-csv", errors_csv,
+                 "write per-frame t_ns,status,ours_err_m,grid_err_m (error vs ground truth) to this file");
   CLI11_PARSE(app, argc, argv);
   double off[3];
   if (std::sscanf(hint_text.c_str(), "%lf,%lf,%lf", &off[0], &off[1], &off[2]) != 3) {
@@ -185,7 +188,11 @@ int Main(int argc, char** argv) {
   Odometry odometry;
   GridMapLocalizer baseline(&grid);
   baseline.SetInitialHint(hint);
-  Run ours_run, grid_run;
+  Run ours_run, grid_run, grid_same;  // grid_same: the baseline on the frames ours reports
+  // Start-up: frames (and metres driven) before each method reports its first pose.
+  int ours_startup_frames = -1, grid_startup_frames = -1;
+  std::FILE* csv = errors_csv.empty() ? nullptr : std::fopen(errors_csv.c_str(), "w");
+  if (csv) std::fprintf(csv, "t_ns,status,ours_err_m,grid_err_m\n");
   const auto& imu = loc.ds.imu();
   const auto& wheel = loc.ds.wheel();
   size_t imu_i = 0, wheel_i = 0;
@@ -209,19 +216,38 @@ int Main(int argc, char** argv) {
       std::fprintf(stderr, "localization_bench: %s\n", std::string(r.status().message()).c_str());
       return 1;
     }
-    if (r->status != LocalizationStatus::kInitializing) {
+    if (csv)
+      std::fprintf(csv, "%lld,%s,%.4f,%.4f\n", static_cast<long long>(f.timestamp_ns),
+                   LocalizationStatusName(r->status),
+                   (r->world_from_body.translation() - loc.gt[i].translation()).norm(),
+                   g.initialized ? (g.world_from_body.translation() - loc.gt[i].translation()).norm() : -1.0);
+    if (r->status != LocalizationStatus::kInitializing && ours_startup_frames < 0)
+      ours_startup_frames = static_cast<int>(i);
+    if (g.initialized && grid_startup_frames < 0) grid_startup_frames = static_cast<int>(i);
+    // Every frame from the first reported pose on counts, whatever its status.
+    if (ours_startup_frames >= 0) {
       ours_run.trajectory.push_back(Stamped(f.timestamp_ns, r->world_from_body));
       ours_run.ms.push_back(Ms(t0, t1));
       ours_run.valid += r->valid;
     }
+    if (g.initialized && ours_startup_frames >= 0)
+      grid_same.trajectory.push_back(Stamped(f.timestamp_ns, g.world_from_body));
     if (g.initialized) {
       grid_run.trajectory.push_back(Stamped(f.timestamp_ns, g.world_from_body));
       grid_run.ms.push_back(Ms(t1, t2));
       grid_run.valid += g.valid;
     }
   }
+  if (csv) std::fclose(csv);
   Evaluate(loc.ds, &ours_run);
   Evaluate(loc.ds, &grid_run);
+  Evaluate(loc.ds, &grid_same);
+  auto startup_m = [&](int frames) {
+    double m = 0.0;
+    for (int k = 1; k <= frames && k < static_cast<int>(loc.gt.size()); ++k)
+      m += (loc.gt[k].translation() - loc.gt[k - 1].translation()).norm();
+    return m;
+  };
 
   std::printf("mapping pass: %s (%zu frames, preset %s); localization pass: %s (%zu frames)%s\n",
               map_dir.c_str(), map_pass->frames.size(), map_pass->ds.meta().preset.c_str(), loc.dir.c_str(),
@@ -247,7 +273,13 @@ int Main(int argc, char** argv) {
   row("yaw RMSE [deg]", ours_run, grid_run, [](const Run& r) { return r.errors->yaw_rmse_rad * 180 / M_PI; }, "%14.3f");
   row("poses evaluated", ours_run, grid_run, [](const Run& r) { return static_cast<double>(r.errors->matched); }, "%14.0f");
   row("frames with a valid fix", ours_run, grid_run, [](const Run& r) { return static_cast<double>(r.valid); }, "%14.0f");
+  std::printf("  %-28s%14d%14d\n", "frames before first pose", ours_startup_frames, grid_startup_frames);
+  std::printf("  %-28s%14.2f%14.2f\n", "metres before first pose", startup_m(ours_startup_frames),
+              startup_m(grid_startup_frames));
   row("median ms/frame (loc+odom)", ours_run, grid_run, [](const Run& r) { return Median(r.ms); }, "%14.2f");
+  if (grid_same.errors.ok())
+    std::printf("  grid+ICP on the same %zu frames as ours: ATE RMSE %.4f m, max %.4f m\n",
+                grid_same.errors->matched, grid_same.errors->ate_rmse_m, grid_same.errors->ate_max_m);
   if (ours_run.errors.ok() && grid_run.errors.ok() && grid_run.errors->ate_rmse_m > 0) {
     const double ratio = ours_run.errors->ate_rmse_m / grid_run.errors->ate_rmse_m;
     std::printf("RMSE ratio ours/grid %.3f (ours %.0f%% lower)\n", ratio, 100.0 * (1.0 - ratio));
