@@ -30,3 +30,7 @@ endif()
 if(TARGET localization_bench)
   target_link_libraries(localization_bench PRIVATE lessmap::sdk)
 endif()
+# The map-size bench builds our map with the SDK's known-pose mapper; the baseline uses zstd.
+if(TARGET map_size_bench)
+  target_link_libraries(map_size_bench PRIVATE lessmap::sdk zstd::libzstd_shared)
+endif()
