@@ -213,20 +213,20 @@ absl::StatusOr<Renderer> Renderer::Create(const Rig& true_rig, const World* worl
     r.label_cell_cols_ = ccols;
   }
 
-  // Noise sigma [int8 noise units] as a cubic in level / 255: cheap in SIMD where a table
-  // lookup per channel is not (the fit is within 1% for the presets' noise figures).
+  // Noise sigma [int8 noise units] as a quadratic in the level: cheap in SIMD where a table
+  // lookup per channel is not (within 4% of sqrt(read^2 + shot * level) for the presets).
   if (options.sensor_noise) {
-    Eigen::MatrixXd a(256, 4);
+    Eigen::MatrixXd a(256, 3);
     Eigen::VectorXd b(256);
     for (int i = 0; i < 256; ++i) {
-      const double t = i / 255.0;
-      a.row(i) << 1.0, t, t * t, t * t * t;
+      const double t = i;
+      a.row(i) << 1.0, t, t * t;
       b[i] = std::sqrt(double(preset->read_noise) * preset->read_noise +
                        double(preset->shot_noise) * i) /
              kNoiseScale;
     }
-    const Eigen::Vector4d c = a.colPivHouseholderQr().solve(b);
-    for (int k = 0; k < 4; ++k) r.noise_sigma_poly_[k] = static_cast<float>(c[k]);
+    const Eigen::Vector3d c = a.colPivHouseholderQr().solve(b);
+    for (int k = 0; k < 3; ++k) r.noise_sigma_poly_[k] = static_cast<float>(c[k]);
   }
 
   std::mt19937_64 rng(SplitMix(options.seed ^ 0xA5A5));
@@ -902,9 +902,9 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
       const __m128 gl1 = _mm_setr_ps(gb[1], gb[2], gb[0], gb[1]);
       const __m128 gl2 = _mm_setr_ps(gb[2], gb[0], gb[1], gb[2]);
       const __m128 vblack = _mm_set1_ps(black), vzero = _mm_setzero_ps();
-      const __m128 v255 = _mm_set1_ps(255.f), inv255 = _mm_set1_ps(1.f / 255.f);
+      const __m128 v255 = _mm_set1_ps(255.f);
       const __m128 p0 = _mm_set1_ps(poly[0]), p1 = _mm_set1_ps(poly[1]);
-      const __m128 p2 = _mm_set1_ps(poly[2]), p3 = _mm_set1_ps(poly[3]);
+      const __m128 p2 = _mm_set1_ps(poly[2]);
       const __m128 vsx = _mm_set1_ps(sx), vsy = _mm_set1_ps(sy), vsz = _mm_set1_ps(sz);
       const __m128 inv_vig = _mm_set1_ps(1.f / kVignetteScale);
       const __m128 vgk = _mm_set1_ps(glare_k), q25 = _mm_set1_ps(0.25f), q75 = _mm_set1_ps(0.75f);
@@ -962,9 +962,9 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
           const __m128i n32 = (q & 1) ? _mm_unpackhi_epi16(n16[q / 2], n16[q / 2])
                                       : _mm_unpacklo_epi16(n16[q / 2], n16[q / 2]);
           const __m128 nz = _mm_cvtepi32_ps(_mm_srai_epi32(n32, 16));
-          const __m128 x = _mm_mul_ps(_mm_min_ps(_mm_max_ps(val[q], vzero), v255), inv255);
-          const __m128 sigma = _mm_add_ps(
-              _mm_mul_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(p3, x), p2), x), p1), x), p0);
+          // val >= black >= 0: only the top needs a clamp.
+          const __m128 x = _mm_min_ps(val[q], v255);
+          const __m128 sigma = _mm_add_ps(_mm_mul_ps(_mm_add_ps(_mm_mul_ps(p2, x), p1), x), p0);
           iv[q] = _mm_cvtps_epi32(_mm_add_ps(val[q], _mm_mul_ps(nz, sigma)));
         }
         const __m128i b16 = _mm_packus_epi16(_mm_packs_epi32(iv[0], iv[1]),
@@ -990,8 +990,8 @@ void Renderer::RenderBand(size_t cam, int v0, int v1, const Eigen::Isometry3d& w
         const int hb = int(((side * uint32_t(hq1)) >> 16) + ((uint32_t(vbo[jj]) * uint32_t(hq0)) >> 16));
         float val = float(hb) * gain[ch] * (float(vig[u]) * (1.f / kVignetteScale)) + black;
         if (glare) val = val + gv * preset_.glare_bgr[ch];
-        const float x = std::min(std::max(val, 0.f), 255.f) * (1.f / 255.f);
-        const float sigma = ((poly[3] * x + poly[2]) * x + poly[1]) * x + poly[0];
+        const float x = std::min(val, 255.f);
+        const float sigma = (poly[2] * x + poly[1]) * x + poly[0];
         const float r = std::nearbyint(val + float(nz[ch]) * sigma);
         out[jj] = uchar(std::clamp(r, 0.f, 255.f));
       }

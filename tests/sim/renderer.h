@@ -92,7 +92,7 @@ class Renderer {
   // uniform cell, which keeps the big raster out of the cache.
   std::shared_ptr<const std::vector<uint8_t>> label_cells_;
   int label_cell_cols_ = 0;
-  float noise_sigma_poly_[4] = {0.f, 0.f, 0.f, 0.f};  // noise sigma(level), cubic fit
+  float noise_sigma_poly_[3] = {0.f, 0.f, 0.f};  // noise sigma(level), quadratic fit
   Eigen::AlignedBox2f ground_area_;                  // bounds within the raster, W
 };
 

@@ -288,6 +288,45 @@ TEST_F(RendererTest, NoiseChangesPerFrameButIsDeterministic) {
   EXPECT_GT(cv::mean(diff)[0], 0.5);
 }
 
+// The sensor noise follows its model: the difference of a noisy and a noise-free frame (same
+// frame index, so the same exposure) has variance read^2 + shot * level (+ rounding).
+TEST_F(RendererTest, NoiseFollowsTheReadAndShotNoiseModel) {
+  const World world = HandWorld(false);
+  for (const std::string& name : {std::string("sunny"), std::string("night_indoor")}) {
+    RenderOptions noisy;
+    noisy.preset = name;
+    RenderOptions clean = noisy;
+    clean.sensor_noise = false;
+    auto rn = Renderer::Create(rig_, &world, noisy);
+    auto rc = Renderer::Create(rig_, &world, clean);
+    ASSERT_TRUE(rn.ok() && rc.ok());
+    std::vector<cv::Mat> a, b, la;
+    rn->Render(Pose(0.5, 0.0, 0.0), 7, &a, &la);
+    rc->Render(Pose(0.5, 0.0, 0.0), 7, &b, nullptr);
+    const LightingPreset& p = rn->preset();
+    double measured = 0.0, expected = 0.0;
+    size_t n = 0;
+    for (size_t k = 0; k < 4; ++k)
+      for (int v = 0; v < a[k].rows; ++v)
+        for (int u = 0; u < a[k].cols; ++u) {
+          if (la[k].at<uchar>(v, u) != uchar(Label::kGround)) continue;
+          const cv::Vec3b x = a[k].at<cv::Vec3b>(v, u), y = b[k].at<cv::Vec3b>(v, u);
+          for (int ch = 0; ch < 3; ++ch) {
+            if (y[ch] < 8 || y[ch] > 247) continue;  // clipped
+            const double d = double(x[ch]) - y[ch];
+            measured += d * d;
+            expected += p.read_noise * p.read_noise + p.shot_noise * y[ch] + 1.0 / 6.0;
+            ++n;
+          }
+        }
+    ASSERT_GT(n, 100000u) << name;
+    const double ratio = std::sqrt(measured / expected);
+    std::printf("preset %-13s noise sigma measured / model %.3f (%zu samples)\n", name.c_str(),
+                ratio, n);
+    EXPECT_NEAR(ratio, 1.0, 0.08) << name;
+  }
+}
+
 TEST_F(RendererTest, CarInFrontOccludesTheGround) {
   const World with_car = HandWorld(true), without = HandWorld(false);
   RenderOptions opt;
