@@ -405,7 +405,19 @@ const char* CalibrationQualityName(CalibrationQuality q) {
   return "unknown";
 }
 
-CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevStitcher& stitcher) {
+CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevStitcher& stitcher,
+                                      const cv::Mat* bev_label, int clearance_cells) {
+  const bool check = bev_label != nullptr && !bev_label->empty() && bev_label->type() == CV_8U;
+  auto clear = [&](int row, int col) {
+    for (int dr = -clearance_cells; dr <= clearance_cells; ++dr)
+      for (int dc = -clearance_cells; dc <= clearance_cells; ++dc) {
+        const int r = row + dr, c = col + dc;
+        if (r < 0 || c < 0 || r >= bev_label->rows || c >= bev_label->cols) return false;
+        const Label l = static_cast<Label>(bev_label->at<uint8_t>(r, c));
+        if (l == Label::kOther || l == Label::kInvalid) return false;
+      }
+    return true;
+  };
   CalibrationFrame out;
   out.timestamp_ns = features.timestamp_ns;
   const cv::Mat& owner = stitcher.owner();
@@ -417,12 +429,14 @@ CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevSt
     if (col < 0 || row < 0 || col >= owner.cols || row >= owner.rows) continue;
     const int cam = owner.at<int8_t>(row, col);
     if (cam < 0) continue;
+    if (check && !clear(row, col)) continue;
     out.points.push_back({p.position, p.normal, cam, features.lines[p.line_id].label});
   }
   return out;
 }
 
 std::vector<size_t> SelectCalibrationFrames(const std::vector<int64_t>& ts,
+                                            const std::vector<ImuSample>& imu,
                                             const std::vector<WheelSample>& wheel,
                                             const ExtrinsicRefinementOptions& o) {
   std::vector<size_t> out;
@@ -438,10 +452,38 @@ std::vector<size_t> SelectCalibrationFrames(const std::vector<int64_t>& ts,
     if (it == wheel.end()) return travel.empty() ? 0.0 : travel.back();
     return travel[static_cast<size_t>(it - wheel.begin())];
   };
+  // Steady: lateral (speed x yaw rate) and longitudinal acceleration small around t. Both
+  // from means over quarter windows: single wheel and gyro samples are far too noisy.
+  const int64_t half = static_cast<int64_t>(o.steady_window_s * 1e9);
+  auto mean_speed = [&](int64_t a, int64_t b) {
+    auto w = std::lower_bound(wheel.begin(), wheel.end(), a,
+                              [](const WheelSample& s, int64_t v) { return s.timestamp_ns < v; });
+    double sum = 0.0;
+    int n = 0;
+    for (; w != wheel.end() && w->timestamp_ns < b; ++w, ++n) sum += w->RearAxleSpeed();
+    return n > 0 ? sum / n : 0.0;
+  };
+  auto mean_yaw_rate = [&](int64_t a, int64_t b) {
+    auto s = std::lower_bound(imu.begin(), imu.end(), a,
+                              [](const ImuSample& x, int64_t v) { return x.timestamp_ns < v; });
+    double sum = 0.0;
+    int n = 0;
+    for (; s != imu.end() && s->timestamp_ns < b; ++s, ++n) sum += s->gyro_radps.z();
+    return n > 0 ? sum / n : 0.0;
+  };
+  auto steady = [&](int64_t t) {
+    if (half <= 0) return true;
+    const double accel = (mean_speed(t, t + half) - mean_speed(t - half, t)) / (half * 1e-9);
+    if (std::abs(accel) > o.max_longitudinal_accel_mps2) return false;
+    const int64_t q = half / 2;
+    for (int64_t a = t - half; a < t + half; a += q)
+      if (std::abs(mean_speed(a, a + q) * mean_yaw_rate(a, a + q)) > o.max_lateral_accel_mps2) return false;
+    return true;
+  };
   double last = -1e9;
   for (size_t i = 0; i < ts.size() && static_cast<int>(out.size()) < o.max_frames; ++i) {
     const double d = travel_at(ts[i]);
-    if (d - last < o.min_frame_motion_m) continue;
+    if (d - last < o.min_frame_motion_m || !steady(ts[i])) continue;
     out.push_back(i);
     last = d;
   }

@@ -59,13 +59,22 @@ struct CalibrationFrame {
 
 // The front end's contour points of one frame with their owner camera (the bird's-eye cell's
 // owner in `stitcher`, the stitcher the features came from). Points without a line (no class)
-// or in unowned cells are dropped.
-CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevStitcher& stitcher);
+// or in unowned cells are dropped. With `bev_label` (the frame's stitched Label image,
+// FrontEnd::last_bev_label()), points within `clearance_cells` of an occluder or invalid cell
+// are dropped too: a contour cut by a parked car follows the car's silhouette, which is not on
+// the ground and moves with the viewpoint.
+CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevStitcher& stitcher,
+                                      const cv::Mat* bev_label = nullptr, int clearance_cells = 2);
 
 struct ExtrinsicRefinementOptions {
-  // Frame selection (SelectCalibrationFrames): skip standstills, keep driving.
+  // Frame selection (SelectCalibrationFrames): skip standstills, keep steady driving. The
+  // body leans in turns (~0.3 deg per m/s^2 of lateral acceleration) and pitches when braking;
+  // the ground model has no per-frame tilt, so those frames would bend the cameras instead.
   int max_frames = 150;
   double min_frame_motion_m = 0.1;  // rear-axle travel since the last selected frame
+  double max_lateral_accel_mps2 = 0.3;       // |speed * yaw rate| within the window
+  double max_longitudinal_accel_mps2 = 0.3;  // |d speed / dt| within the window
+  double steady_window_s = 0.5;              // +- around the frame (the lean lags)
   // Data: source points per frame and camera (evenly subsampled; targets use all points).
   int max_points_per_camera = 50;
   std::vector<int> frame_gaps = {2, 5, 10, 20};
@@ -127,8 +136,10 @@ struct ExtrinsicRefinementResult {
 
 // Indices of frames (into `frame_timestamps_ns`, sorted) to calibrate from: the first frames
 // at which the rear axle moved at least `min_frame_motion_m` since the previously selected
-// one, at most `max_frames`.
+// one and whose surrounding window is steady (accelerations below the options' limits), at
+// most `max_frames`.
 std::vector<size_t> SelectCalibrationFrames(const std::vector<int64_t>& frame_timestamps_ns,
+                                            const std::vector<ImuSample>& imu,
                                             const std::vector<WheelSample>& wheel,
                                             const ExtrinsicRefinementOptions& options = {});
 

@@ -172,7 +172,7 @@ std::vector<CalibrationFrame> Selected(const Drive& d, const ExtrinsicRefinement
   std::vector<int64_t> ts;
   for (const auto& f : d.frames) ts.push_back(f.timestamp_ns);
   std::vector<CalibrationFrame> out;
-  for (size_t i : SelectCalibrationFrames(ts, d.wheel, o)) out.push_back(d.frames[i]);
+  for (size_t i : SelectCalibrationFrames(ts, d.imu, d.wheel, o)) out.push_back(d.frames[i]);
   return out;
 }
 
@@ -208,6 +208,9 @@ double GroundError(const Rig& est, const Rig& truth, size_t c) {
 ExtrinsicRefinementOptions TestOptions() {
   ExtrinsicRefinementOptions o;
   o.max_points_per_camera = 30;  // keeps the test fast; the drive has plenty of frames
+  // The synthetic body never leans, so the S-curve's turns (up to 0.45 m/s^2) are usable.
+  o.max_lateral_accel_mps2 = 1.0;
+  o.max_longitudinal_accel_mps2 = 1e6;  // the test drive starts with a step in speed
   return o;
 }
 
@@ -275,16 +278,36 @@ TEST(ExtrinsicRefinementTest, SelectionSkipsStandstill) {
   const Drive drive = Simulate(truth, truth, 3.0, 6);
   std::vector<int64_t> ts;
   for (const auto& f : drive.frames) ts.push_back(f.timestamp_ns);
-  ExtrinsicRefinementOptions o;
+  ExtrinsicRefinementOptions o = TestOptions();
   o.min_frame_motion_m = 0.2;
-  const std::vector<size_t> sel = SelectCalibrationFrames(ts, drive.wheel, o);
+  const std::vector<size_t> sel = SelectCalibrationFrames(ts, drive.imu, drive.wheel, o);
   // One frame of the first standing second, then every frame (0.25 m apart).
   ASSERT_FALSE(sel.empty());
   EXPECT_EQ(sel[0], 0u);
   EXPECT_GE(sel[1], 10u);
   EXPECT_EQ(sel.size(), 1u + (ts.size() - sel[1]));
   o.max_frames = 5;
-  EXPECT_EQ(SelectCalibrationFrames(ts, drive.wheel, o).size(), 5u);
+  EXPECT_EQ(SelectCalibrationFrames(ts, drive.imu, drive.wheel, o).size(), 5u);
+}
+
+TEST(ExtrinsicRefinementTest, SelectionSkipsTurnsAndSpeedChanges) {
+  const Rig truth = TrueRig();
+  const Drive drive = Simulate(truth, truth, 9.0, 6);
+  std::vector<int64_t> ts;
+  for (const auto& f : drive.frames) ts.push_back(f.timestamp_ns);
+  ExtrinsicRefinementOptions o;  // default limits: 0.3 m/s^2
+  const std::vector<size_t> sel = SelectCalibrationFrames(ts, drive.imu, drive.wheel, o);
+  ASSERT_FALSE(sel.empty());
+  for (size_t i : sel) {
+    const double t = ts[i] * 1e-9;
+    // Not within 0.5 s of the start-up step, nor where 2.5 m/s * yaw rate exceeds 0.3 m/s^2
+    // (|sin| > 0.67 of the 0.18 rad/s S-curve, with the window's margin).
+    EXPECT_TRUE(t < 0.5 || t > 1.5) << t;
+    if (t > 1.5) {
+      EXPECT_LT(std::abs(std::sin(2.0 * M_PI * (t - 1.0) / 7.0)), 0.67) << t;
+    }
+  }
+  EXPECT_GT(sel.size(), 10u);
 }
 
 TEST(ExtrinsicRefinementTest, RejectsBadInput) {

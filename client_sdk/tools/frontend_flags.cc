@@ -52,7 +52,7 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
   ExtrinsicRefinementOptions options;
   options.max_frames = max_frames;
   const std::vector<size_t> selected =
-      SelectCalibrationFrames(dataset.frame_timestamps(), dataset.wheel(), options);
+      SelectCalibrationFrames(dataset.frame_timestamps(), dataset.imu(), dataset.wheel(), options);
   std::vector<CalibrationFrame> frames;
   frames.reserve(selected.size());
   for (size_t i : selected) {
@@ -60,7 +60,7 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
     if (!images.ok()) return images.status();
     auto features = fe->Process(*images, dataset.frame_timestamps()[i]);
     if (!features.ok()) return features.status();
-    frames.push_back(MakeCalibrationFrame(*features, fe->stitcher()));
+    frames.push_back(MakeCalibrationFrame(*features, fe->stitcher(), &fe->last_bev_label()));
     if (frames.size() % 20 == 0)
       std::cerr << "\rself-calibration: frame " << frames.size() << "/" << selected.size() << std::flush;
   }
