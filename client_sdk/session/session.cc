@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "client_sdk/localization/localizer.h"
 #include "client_sdk/mapping/local_mapper.h"
+#include "client_sdk/mapping/map_builder.h"
 #include "client_sdk/net/map_client.h"
 #include "client_sdk/net/server_map_source.h"
 #include "client_sdk/net/upload_queue.h"
@@ -37,6 +38,10 @@ struct Session::Impl {
   std::unique_ptr<LocalMapper> mapper;
   std::unique_ptr<net::MapClient> upload_client;
   std::unique_ptr<net::UploadQueue> queue;
+  // First visit: the map is built from the vehicle's own sensors, anchored at the hint.
+  std::unique_ptr<MapBuilder> first_visit;
+  SE2 hint;
+  bool first_visit_done = false;
 
   mutable std::mutex mu;  // everything above and below
   std::optional<Pose> latest;
@@ -54,6 +59,43 @@ struct Session::Impl {
     ++stats.keyframes;
     if (static_cast<int>(batch.size()) >= options.keyframes_per_upload) return SendBatch();
     return absl::OkStatus();
+  }
+  // The first visit's keyframes (optimized poses, builder frame = body at the first frame)
+  // moved into the map frame anchored at the hint, in uploads of keyframes_per_upload.
+  absl::Status QueueFirstVisit() {
+    if (!first_visit || first_visit_done) return absl::OkStatus();
+    first_visit_done = true;
+    first_visit->Finish();
+    for (MapKeyframe kf : first_visit->Keyframes()) {
+      kf.id = next_keyframe_id++;
+      kf.world_from_keyframe = hint * kf.world_from_keyframe;
+      kf.valid = false;  // not localized against a map
+      if (!kf.observed.empty()) kf.observed = MoveMask(kf.observed, hint);
+      batch.push_back(std::move(kf));
+      ++stats.keyframes;
+      if (static_cast<int>(batch.size()) >= options.keyframes_per_upload) RETURN_IF_ERROR(SendBatch());
+    }
+    return SendBatch();
+  }
+  // The mask's seen cells moved by `world_from_frame` (cell centres, as ToMapKeyframe does).
+  static ObservedMask MoveMask(const ObservedMask& m, const SE2& world_from_frame) {
+    std::vector<Eigen::Vector2d> seen;
+    Eigen::AlignedBox2d box;
+    for (int32_t r = 0; r < m.height; ++r)
+      for (int32_t c = 0; c < m.width; ++c) {
+        const Eigen::Vector2d centre = m.origin + m.cell_size_m * Eigen::Vector2d(c + 0.5, r + 0.5);
+        if (!m.Observed(centre)) continue;
+        seen.push_back(world_from_frame * centre);
+        box.extend(seen.back());
+      }
+    if (seen.empty()) return ObservedMask();
+    const Eigen::Vector2d pad(m.cell_size_m, m.cell_size_m);
+    ObservedMask out = ObservedMask::Covering(box.min() - pad, box.max() + pad, m.cell_size_m);
+    for (const Eigen::Vector2d& w : seen) {
+      const Eigen::Vector2d rel = (w - out.origin) / m.cell_size_m;
+      out.Set(static_cast<int32_t>(std::floor(rel.x())), static_cast<int32_t>(std::floor(rel.y())), true);
+    }
+    return out;
   }
   absl::Status SendBatch() {
     if (batch.empty()) return absl::OkStatus();
@@ -126,6 +168,27 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     qo.max_pending = o.max_pending_uploads;
     ASSIGN_OR_RETURN(impl->queue, net::UploadQueue::Open(qo, net::MakeServerSender(impl->upload_client.get())));
   }
+  // The map around the hint before the first frame (the localizer's start-up search runs at
+  // the hint, so the map must be there while the vehicle still is); offline: the cache.
+  bool fetched = false;
+  if (impl->server_map) {
+    fetched = impl->server_map->Fetch(Eigen::Vector2d(o.initial_x, o.initial_y),
+                                      LocalizerOptions{}.map_radius_m * std::sqrt(2.0) + 8.0).ok();
+  }
+  if (o.map_first_visit) {
+    if (!o.map_update) return absl::InvalidArgumentError("session: map_first_visit needs map_update");
+    // Only an answer of the server (not the cache) with no lines means a first visit.
+    const Eigen::Vector2d at(o.initial_x, o.initial_y);
+    const double radius = LocalizerOptions{}.map_radius_m;
+    if (fetched) {
+      auto view = impl->map->Query(at, radius);
+      if (view.ok() && view->lines.empty()) {
+        impl->first_visit = std::make_unique<MapBuilder>();
+        impl->hint = SE2(o.initial_x, o.initial_y, o.initial_yaw);
+        impl->stats.first_visit = true;
+      }
+    }
+  }
   return std::unique_ptr<Session>(new Session(std::move(impl)));
 }
 
@@ -137,6 +200,7 @@ absl::Status Session::AddImu(int64_t t, const std::array<double, 3>& g, const st
   if (!s.gyro_radps.allFinite() || !s.accel_mps2.allFinite()) return absl::InvalidArgumentError("imu: not finite");
   std::lock_guard<std::mutex> lock(impl_->mu);
   impl_->localizer->AddImu(s);
+  if (impl_->first_visit) impl_->first_visit->AddImu(s);
   return absl::OkStatus();
 }
 
@@ -148,6 +212,7 @@ absl::Status Session::AddWheel(int64_t t, const std::array<double, 4>& v) {
     if (!std::isfinite(x)) return absl::InvalidArgumentError("wheel: not finite");
   std::lock_guard<std::mutex> lock(impl_->mu);
   impl_->localizer->AddWheel(s);
+  if (impl_->first_visit) impl_->first_visit->AddWheel(s);
   return absl::OkStatus();
 }
 
@@ -166,7 +231,21 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
         return absl::InvalidArgumentError(absl::StrCat("frame: image ", i, " is not CV_8UC3 BGR"));
     const auto start = std::chrono::steady_clock::now();
     ASSIGN_OR_RETURN(FrameFeatures features, s.front_end->Process(images, t));
-    ASSIGN_OR_RETURN(LocalizationResult r, s.localizer->ProcessFrame(features));
+    LocalizationResult r;
+    if (s.first_visit && !s.first_visit_done) {
+      // First visit: no map to register to; the builder's optimized pose, moved to the hint.
+      const LocalMapperOptions mo;
+      s.first_visit->AddFrame(features, ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
+                                                      mo.observed_cell_m, mo.observed_min_fraction));
+      const std::vector<StampedPose> traj = s.first_visit->Trajectory(true);
+      r.timestamp_ns = t;
+      r.world_from_body = s.hint * SE2::FromIsometry3(traj.back().world_from_body);
+      r.status = LocalizationStatus::kOdometryOnly;
+      const double sd = 0.02 + 0.001 * s.first_visit->stats().frames;  // drift grows with the route
+      r.covariance = Eigen::Vector3d(sd * sd, sd * sd, 1e-4).asDiagonal();
+    } else {
+      ASSIGN_OR_RETURN(r, s.localizer->ProcessFrame(features));
+    }
     pose.timestamp_ns = t;
     pose.x = r.world_from_body.x();
     pose.y = r.world_from_body.y();
@@ -182,7 +261,7 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
     pose.overlap = r.overlap;
     pose.map_lines = r.map_lines;
 
-    if (s.mapper) {
+    if (s.mapper && !s.first_visit) {
       // Map update from the fused world trajectory; nothing while initializing or lost.
       if (r.status == LocalizationStatus::kLocalized || r.status == LocalizationStatus::kOdometryOnly) {
         const LocalMapperOptions& mo = s.mapper->options();
@@ -227,6 +306,7 @@ absl::Status Session::Flush(std::chrono::milliseconds timeout) {
   {
     std::lock_guard<std::mutex> lock(impl_->mu);
     if (!impl_->mapper) return absl::OkStatus();
+    RETURN_IF_ERROR(impl_->QueueFirstVisit());
     if (std::optional<LocalKeyframe> closed = impl_->mapper->Flush()) {
       RETURN_IF_ERROR(impl_->QueueKeyframe(*closed));
     }
@@ -250,6 +330,7 @@ SessionStats Session::stats() const {
     st.uploads_pending = q.pending;
   }
   if (impl_->server_map) st.cached_tiles = impl_->server_map->cache().size();
+  if (impl_->first_visit) st.loops_accepted = impl_->first_visit->stats().loops_accepted;
   return st;
 }
 

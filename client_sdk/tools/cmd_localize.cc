@@ -6,8 +6,11 @@
 // (AssembleGlobalMap). An oracle map builder: only for evaluating localization against a map
 // without mapping error; a vehicle never has these poses.
 //
-// `lessmap localize DATASET --map FILE.lmap --out DIR`: localizes a drive in a prior map: the
-// front end and the Localizer (file map source) run on every frame. The localizer starts from
+// `lessmap localize DATASET (--map FILE.lmap | --server HOST:PORT --token T) --out DIR`:
+// localizes a drive in a prior map: the front end and the Localizer run on every frame. The
+// map is a local file or the map server through the SDK's ServerMapSource (differential
+// GetTiles into the tile cache, optionally on disk with --cache-dir); the localizer cannot
+// tell one from the other. The localizer starts from
 // a hint: the first ground-truth pose moved by --hint-from-gt-offset. That hint is the only
 // ground truth the localizer sees; the rest of groundtruth.tum is used after the run, for the
 // printed errors only. Writes trajectory.tum (every frame after initialization) and status.csv.
@@ -27,6 +30,7 @@
 #include "absl/strings/str_split.h"
 #include "client_sdk/localization/localizer.h"
 #include "client_sdk/mapping/global_map.h"
+#include "client_sdk/net/server_map_source.h"
 #include "client_sdk/tools/commands.h"
 #include "client_sdk/tools/frontend_flags.h"
 #include "common/eval/trajectory_metrics.h"
@@ -87,6 +91,9 @@ struct LocalizeArgs {
   std::string map;
   std::string server;
   std::string token;
+  std::string site = "lot";
+  int level = 0;
+  std::string cache_dir;
   std::string out;
   std::string hint_offset = "2.0,-1.5,3.0";  // metres, metres, degrees
   int max_frames = 0;
@@ -116,17 +123,32 @@ double Median(std::vector<double> v) {
 }
 
 absl::Status RunLocalize(const LocalizeArgs& a) {
-  if (!a.server.empty() || !a.token.empty())
-    return absl::UnimplementedError(
-        "--server/--token: the server map source is not wired into `localize` yet; use --map FILE.lmap");
-  if (a.map.empty()) return absl::InvalidArgumentError("--map FILE.lmap is required");
+  if (a.map.empty() == a.server.empty())
+    return absl::InvalidArgumentError("give exactly one map source: --map FILE.lmap or --server HOST:PORT");
+  if (!a.server.empty() && a.token.empty()) return absl::InvalidArgumentError("--server needs --token");
+  if (a.server.empty() && !a.token.empty()) return absl::InvalidArgumentError("--token needs --server");
   auto offset = ParseOffset(a.hint_offset);
   if (!offset.ok()) return offset.status();
   auto ds = Dataset::Open(a.dataset);
   if (!ds.ok()) return ds.status();
   if (ds->num_frames() == 0) return absl::FailedPreconditionError(absl::StrCat("data set ", a.dataset, " has no frames"));
-  auto source = OpenFileMapSource(a.map);
-  if (!source.ok()) return source.status();
+  std::unique_ptr<MapSource> source;
+  net::ServerMapSource* server_source = nullptr;
+  if (!a.map.empty()) {
+    auto file = OpenFileMapSource(a.map);
+    if (!file.ok()) return file.status();
+    source = std::move(*file);
+  } else {
+    net::ServerMapSourceOptions mo;
+    mo.server = {a.server, a.token};
+    mo.site = a.site;
+    mo.level = a.level;
+    mo.cache_dir = a.cache_dir;
+    auto remote = net::ServerMapSource::Create(mo);
+    if (!remote.ok()) return remote.status();
+    server_source = remote->get();
+    source = std::move(*remote);
+  }
   auto fe = MakeFrontEnd(*ds, a.fe);
   if (!fe.ok()) return fe.status();
   std::error_code ec;
@@ -146,12 +168,13 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
   LocalizerOptions options;
   options.window_size = a.window;
   options.min_overlap = a.min_overlap;
-  Localizer localizer(source->get(), options);
+  Localizer localizer(source.get(), options);
   localizer.SetInitialHint(hint);
 
   std::vector<StampedPose> trajectory;
   std::vector<double> fe_ms, loc_ms;
   int counts[4] = {0, 0, 0, 0};
+  int from_cache_frames = 0;  // server source unreachable at that frame
   SensorCursor sensors(*ds);
   const size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
   const auto start = std::chrono::steady_clock::now();
@@ -170,6 +193,7 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
     fe_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     loc_ms.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
     ++counts[static_cast<int>(r->status)];
+    from_cache_frames += server_source != nullptr && !server_source->server_reachable();
     const SE2& p = r->world_from_body;
     char row[256];
     std::snprintf(row, sizeof(row), "%lld,%s,%d,%.4f,%.4f,%.4f,%.5f,%.2f,%.2f\n", static_cast<long long>(t),
@@ -193,7 +217,16 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
   if (!status_csv) return absl::DataLossError("failed writing status.csv");
   if (absl::Status st = WriteTum(trajectory, (out / "trajectory.tum").string()); !st.ok()) return st;
 
-  std::printf("map: %s\n", (*source)->Describe().c_str());
+  std::printf("map: %s\n", source->Describe().c_str());
+  if (server_source) {
+    const net::FetchStats fs = server_source->stats();
+    std::printf("server: site %s version %lld, %lld GetTiles (%lld failed), %lld tiles / %lld bytes received, "
+                "%zu tiles cached, %d frames from the cache only%s%s\n",
+                a.site.c_str(), static_cast<long long>(fs.site_version), static_cast<long long>(fs.requests),
+                static_cast<long long>(fs.failures), static_cast<long long>(fs.tiles_received),
+                static_cast<long long>(fs.bytes_received), server_source->cache().size(), from_cache_frames,
+                fs.last_error.empty() ? "" : "; last error: ", fs.last_error.c_str());
+  }
   std::printf("frames %zu: LOCALIZED %d, ODOMETRY_ONLY %d, LOST %d, INITIALIZING %d\n", n,
               counts[static_cast<int>(LocalizationStatus::kLocalized)],
               counts[static_cast<int>(LocalizationStatus::kOdometryOnly)],
@@ -206,6 +239,13 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
   if (err.ok()) {
     std::printf("error vs ground truth (%zu poses, no alignment): RMSE %.3f m, max %.3f m, yaw RMSE %.2f deg\n",
                 err->matched, err->ate_rmse_m, err->ate_max_m, err->yaw_rmse_rad * 180.0 / M_PI);
+    if (server_source) {
+      // A fleet-built map lives in its own frame (anchored at its first vehicle's hint).
+      eval.align = true;
+      if (auto aligned = EvaluateTrajectory(trajectory, ds->ground_truth(), eval); aligned.ok())
+        std::printf("error vs ground truth (map frame aligned once): RMSE %.3f m, max %.3f m\n",
+                    aligned->ate_rmse_m, aligned->ate_max_m);
+    }
   } else {
     std::printf("error vs ground truth: %s\n", std::string(err.status().message()).c_str());
   }
@@ -244,8 +284,13 @@ void RegisterLocalize(CLI::App& app) {
   auto args = std::make_shared<LocalizeArgs>();
   cmd->add_option("dataset", args->dataset, "Data set directory")->required();
   cmd->add_option("--map", args->map, "Prior map file (.lmap), e.g. from `lessmap map` or `lessmap gtmap`");
-  cmd->add_option("--server", args->server, "Map server HOST:PORT (not available yet)");
-  cmd->add_option("--token", args->token, "Vehicle token for --server");
+  cmd->add_option("--server", args->server,
+                  "Map server HOST:PORT instead of --map: tiles fetched differentially into the SDK's tile cache");
+  cmd->add_option("--token", args->token, "Vehicle token for --server (lessmap-server --create-token vehicle)");
+  cmd->add_option("--site", args->site, "Site on the server")->capture_default_str();
+  cmd->add_option("--level", args->level, "Level (garage floor) on the server")->capture_default_str();
+  cmd->add_option("--cache-dir", args->cache_dir,
+                  "Tile cache directory for --server (persisted; a later run localizes offline from it)");
   cmd->add_option("--out", args->out, "Output directory (trajectory.tum, status.csv)")->required();
   cmd->add_option("--hint-from-gt-offset", args->hint_offset,
                   "Initial hint = first ground-truth pose + (DX m, DY m, DYAW deg)")

@@ -82,6 +82,12 @@ struct SessionOptions {
   std::string queue_dir;            // durable upload queue
   size_t max_pending_uploads = 512;  // beyond: the oldest pending upload is dropped
   int keyframes_per_upload = 5;
+  // First visit (DESIGN.md sections 7-9, 12): when the server answers and has no map lines
+  // around the initial hint, the session builds the map from its own sensors (odometry,
+  // keyframes, loop closure, pose graph) with the hint as the map frame's anchor. Poses are
+  // then ODOMETRY_ONLY (the optimized first-visit trajectory) and the keyframes are queued
+  // for upload by Flush(), which ends the first visit. Needs map_update.
+  bool map_first_visit = false;
   // Front end: bird's-eye cell size, metres.
   double bev_cell_m = 0.025;
 };
@@ -96,6 +102,8 @@ struct SessionStats {
   size_t uploads_pending = 0;
   size_t cached_tiles = 0;
   double last_frame_ms = 0.0;     // AddFrame wall time of the last frame
+  bool first_visit = false;       // this session maps a first visit (map_first_visit)
+  int64_t loops_accepted = 0;     // first visit: loop closures accepted
 };
 
 class Session {

@@ -1,0 +1,89 @@
+// A tiny fleet against the real lessmap-server: vehicle 0 maps the empty site (first visit
+// through the SDK session), then both vehicles localize on the merged map from rendered
+// pixels while the server is stopped and restarted under vehicle 0: the map keeps coming
+// from the tile cache (status says so) and every queued upload lands exactly once.
+#include <gtest/gtest.h>
+
+#include "tests/fleet/fleet.h"
+#include "tests/integration/sdk_test_util.h"
+
+namespace lessmap::testing {
+namespace {
+
+TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
+  const std::string dir = TempDir("fleet");
+  const std::string db = dir + "/map.db";
+  fleet::FleetOptions o;
+  o.operator_token = MakeToken(db, "operator");
+  o.vehicles = {{"car-0", MakeToken(db, "vehicle", "car-0")}, {"car-1", MakeToken(db, "vehicle", "car-1")}};
+  o.server = "127.0.0.1:" + std::to_string(FreeLoopbackPort());
+  ServerProcess server(db);
+  server.set_listen(o.server);
+  server.Start();
+  o.rounds = 2;
+  o.repaint_round = 0;
+  o.max_frames = 120;
+  o.work_dir = dir + "/work";
+  o.png = dir + "/map.png";
+  o.outage_round = 2;
+  o.outage_from = 0.4;
+  o.outage_to = 0.7;
+  o.stop_server = [&] { server.Stop(); };
+  o.start_server = [&] { server.Start(); };
+
+  auto report = fleet::RunFleet(o);
+  ASSERT_TRUE(report.ok()) << report.status();
+  std::printf("%s", fleet::FormatReport(*report, o).c_str());
+  ASSERT_EQ(report->rounds.size(), 2u);
+  const fleet::RoundReport& r1 = report->rounds[0];
+  const fleet::RoundReport& r2 = report->rounds[1];
+  ASSERT_EQ(r1.drives.size(), 1u);
+  EXPECT_TRUE(r1.drives[0].first_visit);
+  EXPECT_GT(r1.version, 0);
+  EXPECT_GT(r1.published_lines, 15);  // lines two uploads agreed on
+  ASSERT_EQ(r2.drives.size(), 2u);
+  EXPECT_GT(r2.version, r1.version);  // the localizing vehicles' updates merged
+  EXPECT_TRUE(report->aligned);
+
+  // The second vehicle (no outage) localizes on most frames once it found the map (its start
+  // is where the short first visit's lines are still tentative), within a bound.
+  const fleet::DriveReport& car1 = r2.drives[1];
+  EXPECT_FALSE(car1.first_visit);
+  EXPECT_GT(car1.status[1], 20) << "LOCALIZED frames";
+  EXPECT_GE(car1.status[1], (car1.frames - car1.status[0]) * 6 / 10) << "LOCALIZED of the initialized frames";
+  EXPECT_EQ(car1.status[3], 0) << "LOST frames";
+  EXPECT_LE(car1.all.rmse_m, 0.2);
+
+  // The outage: vehicle 0 drove on the cached map and said so, and still localized there.
+  const fleet::DriveReport& car0 = r2.drives[0];
+  EXPECT_GT(car0.from_cache_frames, 10);
+  EXPECT_GT(car0.from_cache_localized, 0);
+  // Every upload of the round landed once: acked = enqueued = uploads the server counted.
+  int64_t enqueued = 0;
+  for (const auto& d : r2.drives) {
+    EXPECT_EQ(d.uploads_acked, d.uploads_enqueued) << d.vehicle_id;
+    EXPECT_EQ(d.uploads_pending, 0) << d.vehicle_id;
+    enqueued += d.uploads_enqueued;
+  }
+  EXPECT_GT(enqueued, 0);
+  EXPECT_EQ(r2.uploads_landed, enqueued);
+  EXPECT_TRUE(std::filesystem::exists(o.png));
+  server.Stop();
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Fleet, BadOptionsAreNamed) {
+  fleet::FleetOptions o;
+  auto r = fleet::RunFleet(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("--server"), std::string::npos) << r.status();
+  o.server = "127.0.0.1:1";
+  o.operator_token = "x";
+  o.vehicles = {{"a", "t"}, {"a", "u"}};
+  r = fleet::RunFleet(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("twice"), std::string::npos) << r.status();
+}
+
+}  // namespace
+}  // namespace lessmap::testing
