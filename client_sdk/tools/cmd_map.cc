@@ -25,7 +25,9 @@ struct MapArgs {
   std::string site = "site";
   double tile_size_m = kDefaultTileSizeM;
   int max_frames = 0;
-  std::string odometry_yaw = "gyro";
+  // With the camera rotations self-calibrated (the default), registered heading drifts less
+  // than the gyro on most presets (tests/bench/RESULTS.md, mapping); without it, the gyro.
+  std::string odometry_yaw = "registration";
   FrontEndFlags fe;
 };
 
@@ -131,7 +133,7 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_option("--max-frames", args->max_frames, "Only the first N frames (0 = all)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--odometry-yaw", args->odometry_yaw,
                   "Heading source of odometry: registration (bias of the gyro learned from it) or "
-                  "gyro (bias from standstills)")
+                  "gyro (bias from standstills); default registration, use gyro with --no-self-calibrate")
       ->check(CLI::IsMember({"registration", "gyro"}));
   AddFrontEndFlags(cmd, &args->fe);
   cmd->callback([args] {
