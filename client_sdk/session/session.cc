@@ -183,7 +183,10 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     if (fetched) {
       auto view = impl->map->Query(at, radius);
       if (view.ok() && view->lines.empty()) {
-        impl->first_visit = std::make_unique<MapBuilder>();
+        MapBuilderOptions mb;
+        mb.odometry.yaw_from_gyro = !o.first_visit_heading_from_registration;
+        mb.odometry.bias_from_registration = o.first_visit_heading_from_registration;
+        impl->first_visit = std::make_unique<MapBuilder>(mb);
         impl->hint = SE2(o.initial_x, o.initial_y, o.initial_yaw);
         impl->stats.first_visit = true;
       }

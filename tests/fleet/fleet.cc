@@ -16,10 +16,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client_sdk/calibration/extrinsic_refinement.h"
 #include "client_sdk/net/server_map_source.h"
 #include "client_sdk/tools/map_render.h"
 #include "common/camera/rig.h"
 #include "common/eval/trajectory_metrics.h"
+#include "common/frontend/front_end.h"
+#include "common/frontend/segmenter.h"
 #include "common/util/status_macros.h"
 #include "lessmap/session.h"
 #include "lessmap/v1/admin_service.grpc.pb.h"
@@ -280,6 +283,8 @@ class FleetRunner {
     o_.progress(line);
   }
   DriveOutput Drive(const DriveSpec& spec);
+  // The vehicle's rig: self-calibrated on its first drive (then kept), or the written one.
+  absl::StatusOr<Rig> VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v);
   absl::StatusOr<std::vector<MapLine>> MapLines();
   void Score(const std::vector<DriveOutput>& drives, RoundReport* round);
   absl::Status RenderPng(const RoundReport& round, const std::vector<DriveOutput>& drives,
@@ -288,12 +293,45 @@ class FleetRunner {
   const FleetOptions& o_;
   Admin admin_;
   std::mutex progress_mu_;
+  std::mutex rigs_mu_;
+  std::map<std::string, Rig> rigs_;  // per vehicle, once self-calibrated
   LotGeometry geometry_;
   Repaint repaint_;
   FleetReport report_;
   std::set<std::pair<int, int>> driven_cells_;  // 1 m cells of ground the fleet drove
   std::vector<std::vector<DriveOutput>> drives_;  // per round
 };
+
+absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v) {
+  if (!o_.self_calibrate) return v.calibration();
+  {
+    std::lock_guard<std::mutex> lock(rigs_mu_);
+    auto it = rigs_.find(vehicle_id);
+    if (it != rigs_.end()) return it->second;
+  }
+  // The front end with the written rig on the drive's steady frames (images, IMU and wheels
+  // only), then the joint refinement: the same recipe as `lessmap calib`.
+  SegmenterOptions so;
+  ASSIGN_OR_RETURN(std::unique_ptr<Segmenter> segmenter, CreateSegmenter(so));
+  FrontEndOptions fo;
+  fo.grid.cell_m = o_.bev_cell_m;
+  ASSIGN_OR_RETURN(FrontEnd fe, FrontEnd::Create(v.calibration(), fo, std::move(segmenter)));
+  std::vector<int64_t> times;
+  const int64_t n = o_.max_frames > 0 ? std::min<int64_t>(o_.max_frames, v.num_frames()) : v.num_frames();
+  for (int64_t i = 0; i < n; ++i) times.push_back(v.frame_time_ns(i));
+  const ExtrinsicRefinementOptions options;
+  std::vector<CalibrationFrame> frames;
+  for (size_t i : SelectCalibrationFrames(times, v.imu(), v.wheels(), options)) {
+    const sim::SimFrame f = v.RenderFrame(static_cast<int64_t>(i));
+    ASSIGN_OR_RETURN(FrameFeatures features, fe.Process(f.images, f.timestamp_ns));
+    frames.push_back(MakeCalibrationFrame(features, fe.stitcher(), &fe.last_bev_label()));
+  }
+  ASSIGN_OR_RETURN(ExtrinsicRefinementResult r, RefineExtrinsics(v.calibration(), frames, v.imu(), v.wheels(), options));
+  Progress(absl::StrCat(vehicle_id, ": self-calibration ", CalibrationQualityName(r.quality), ": ", r.message));
+  std::lock_guard<std::mutex> lock(rigs_mu_);
+  rigs_[vehicle_id] = r.rig;
+  return r.rig;
+}
 
 DriveOutput FleetRunner::Drive(const DriveSpec& spec) {
   DriveOutput out;
@@ -333,7 +371,12 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec) {
   }
   sim::SimVehicle& v = **vehicle;
   const std::string calib = (vdir / "calib").string();
-  out.status = WriteRig(v.calibration(), calib);
+  auto rig = VehicleRig(fv.id, v);
+  if (!rig.ok()) {
+    out.status = rig.status();
+    return out;
+  }
+  out.status = WriteRig(*rig, calib);
   if (!out.status.ok()) return out;
 
   sdk::SessionOptions opt;
@@ -349,6 +392,7 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec) {
   opt.initial_yaw = hint.yaw();
   opt.map_update = true;
   opt.map_first_visit = true;  // only takes effect where the server has no map yet
+  opt.first_visit_heading_from_registration = o_.self_calibrate;
   opt.queue_dir = (vdir / "queue").string();
   opt.bev_cell_m = o_.bev_cell_m;
   auto session = sdk::Session::Create(opt);

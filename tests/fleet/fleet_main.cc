@@ -74,6 +74,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app.add_option("--outage-to", o.outage_to, "fraction at which to restart")
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_flag("--self-calibrate,!--no-self-calibrate", o.self_calibrate,
+               "refine each vehicle's camera rotations on its first drive (default on)");
   app.add_flag("--quiet", quiet, "no progress lines");
   try {
     app.parse(argc, argv);
