@@ -2,15 +2,6 @@
 
 namespace lessmap::net {
 
-TileKey TileKeyFromProto(const v1::TileKey& p) { return {p.site(), p.level(), p.ix(), p.iy()}; }
-
-void TileKeyToProto(const TileKey& k, v1::TileKey* p) {
-  p->set_site(k.site);
-  p->set_level(k.level);
-  p->set_ix(k.ix);
-  p->set_iy(k.iy);
-}
-
 void KeyframeToProto(const MapKeyframe& kf, v1::Keyframe* p) {
   p->set_id(kf.id);
   p->set_timestamp_ns(kf.timestamp_ns);

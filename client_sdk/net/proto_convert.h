@@ -10,12 +10,11 @@
 #include "common/map/keyframe.h"
 #include "common/map/map_line.h"
 #include "lessmap/v1/map.pb.h"
+#include "proto/tile_key_convert.h"  // TileKeyFromProto / TileKeyToProto
 #include "lessmap/v1/map_service.pb.h"
 
 namespace lessmap::net {
 
-TileKey TileKeyFromProto(const v1::TileKey& p);
-void TileKeyToProto(const TileKey& k, v1::TileKey* p);
 
 // One keyframe as uploaded: pose and covariance (W), lines in K, observed mask (W).
 void KeyframeToProto(const MapKeyframe& kf, v1::Keyframe* p);

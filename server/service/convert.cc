@@ -6,15 +6,6 @@
 
 namespace lessmap::server {
 
-TileKey TileKeyFromProto(const v1::TileKey& p) { return {p.site(), p.level(), p.ix(), p.iy()}; }
-
-void TileKeyToProto(const TileKey& k, v1::TileKey* p) {
-  p->set_site(k.site);
-  p->set_level(k.level);
-  p->set_ix(k.ix);
-  p->set_iy(k.iy);
-}
-
 void LineToProto(const MapLine& l, v1::Line* p) {
   p->set_id(l.id);
   p->set_x0(l.p0.x());

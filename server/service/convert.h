@@ -9,13 +9,12 @@
 #include "common/map/map_line.h"
 #include "lessmap/v1/admin_service.pb.h"
 #include "lessmap/v1/map.pb.h"
+#include "proto/tile_key_convert.h"  // TileKeyFromProto / TileKeyToProto
 #include "lessmap/v1/map_service.pb.h"
 #include "server/config.h"
 
 namespace lessmap::server {
 
-TileKey TileKeyFromProto(const v1::TileKey& p);
-void TileKeyToProto(const TileKey& k, v1::TileKey* p);
 void LineToProto(const MapLine& l, v1::Line* p);
 
 // Validates and converts an upload. INVALID_ARGUMENT (non-finite numbers, coordinates out
