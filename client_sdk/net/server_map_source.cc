@@ -1,6 +1,8 @@
 #include "client_sdk/net/server_map_source.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "absl/strings/str_cat.h"
 #include "client_sdk/net/proto_convert.h"
@@ -117,6 +119,22 @@ absl::StatusOr<MapView> ServerMapSource::Query(const Eigen::Vector2d& c, double 
   return view;
 }
 
+void ServerMapSource::AdvanceClock(int64_t t_ns) {
+  if (!options_.background) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!sensor_clock_) {
+    sensor_clock_ = true;
+    next_due_ns_ = t_ns + std::chrono::nanoseconds(options_.refresh_period).count();
+  }
+  clock_ns_ = std::max(clock_ns_, t_ns);
+  if (clock_ns_ >= next_due_ns_ && started_ == finished_) {
+    // The next due time is set when this round finishes (refresh or retry period).
+    next_due_ns_ = std::numeric_limits<int64_t>::max();
+    want_fetch_ = true;
+    wake_.notify_all();
+  }
+}
+
 FetchStats ServerMapSource::stats() const {
   std::lock_guard<std::mutex> lock(mu_);
   return stats_;
@@ -126,10 +144,17 @@ void ServerMapSource::Run() {
   std::unique_lock<std::mutex> lock(mu_);
   while (!stop_) {
     const auto period = reachable_ ? options_.refresh_period : options_.retry_period;
-    wake_.wait_for(lock, period, [&] { return stop_ || want_fetch_; });
+    if (sensor_clock_) {
+      wake_.wait(lock, [&] { return stop_ || want_fetch_; });
+    } else {
+      wake_.wait_for(lock, period, [&] { return stop_ || want_fetch_; });
+    }
     if (stop_) break;
     want_fetch_ = false;
-    if (!interest_) continue;
+    if (!interest_) {
+      if (sensor_clock_) next_due_ns_ = clock_ns_ + std::chrono::nanoseconds(options_.refresh_period).count();
+      continue;
+    }
     const Eigen::Vector2d center = *interest_;
     const Eigen::Vector2d heading = heading_;
     const double radius = interest_radius_m_ * std::sqrt(2.0) + options_.fetch_margin_m;
@@ -141,6 +166,9 @@ void ServerMapSource::Run() {
     }
     lock.lock();
     finished_ = round;
+    if (sensor_clock_) {
+      next_due_ns_ = clock_ns_ + std::chrono::nanoseconds(st.ok() ? options_.refresh_period : options_.retry_period).count();
+    }
     fetched_.notify_all();
   }
 }

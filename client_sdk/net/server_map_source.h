@@ -10,6 +10,10 @@
 //     when moving, one more centred `prefetch_ahead_m` ahead along the direction of motion.
 //     New or changed tiles are stored, dropped keys removed; while the server is unreachable
 //     it retries every `retry_period`.
+//   Clock: periods run on the wall clock until the first AdvanceClock(t); from then on on the
+//     caller's sensor time (the session passes every frame's timestamp), so a log replayed
+//     faster than real time refreshes, and notices an unreachable server, after the same
+//     stretch of drive as on the road.
 //   MapView::from_cache_only: true while the latest fetch attempt failed or none has
 //     succeeded yet (the view may be stale); false once the server answered.
 //
@@ -71,6 +75,10 @@ class ServerMapSource final : public MapSource {
   // the caller's thread.
   absl::Status Fetch(const Eigen::Vector2d& center, double radius_m);
 
+  // Sensor time of the latest frame (ns). Wakes the fetcher when a refresh (or, while the
+  // server is unreachable, a retry) is due; see Clock above.
+  void AdvanceClock(int64_t t_ns);
+
   FetchStats stats() const;
   bool server_reachable() const { return reachable_.load(); }
   const TileCache& cache() const { return *cache_; }
@@ -89,6 +97,9 @@ class ServerMapSource final : public MapSource {
   std::condition_variable wake_, fetched_;
   bool stop_ = false;
   bool want_fetch_ = false;
+  bool sensor_clock_ = false;  // AdvanceClock called: no wall-clock periods
+  int64_t next_due_ns_ = 0;    // sensor time of the next refresh or retry
+  int64_t clock_ns_ = 0;       // latest sensor time
   uint64_t started_ = 0;   // fetch rounds started
   uint64_t finished_ = 0;  // last fetch round finished (success or not)
   // Interest: the last query and the direction of motion.

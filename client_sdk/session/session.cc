@@ -233,6 +233,7 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
       if (images[i].empty() || images[i].type() != CV_8UC3)
         return absl::InvalidArgumentError(absl::StrCat("frame: image ", i, " is not CV_8UC3 BGR"));
     const auto start = std::chrono::steady_clock::now();
+    if (s.server_map) s.server_map->AdvanceClock(t);  // map refreshes follow sensor time
     ASSIGN_OR_RETURN(FrameFeatures features, s.front_end->Process(images, t));
     LocalizationResult r;
     if (s.first_visit && !s.first_visit_done) {

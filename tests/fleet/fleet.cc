@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -270,6 +271,41 @@ struct DriveOutput {
   absl::Status status;
 };
 
+// The vehicles of a round drive in lockstep: each frame index starts for all of them at
+// once, as cars on the lot at the same time do, so a fault one vehicle injects (the server
+// stopped) meets the others at the same point of their drives on any machine. A vehicle
+// whose drive ends or fails leaves.
+class Lockstep {
+ public:
+  explicit Lockstep(int vehicles) : n_(vehicles) {}
+  void Arrive() {
+    std::unique_lock<std::mutex> lock(mu_);
+    const uint64_t gen = gen_;
+    if (++count_ >= n_) {
+      Release();
+    } else {
+      cv_.wait(lock, [&] { return gen_ != gen; });
+    }
+  }
+  void Leave() {
+    std::lock_guard<std::mutex> lock(mu_);
+    --n_;
+    if (count_ > 0 && count_ >= n_) Release();
+  }
+
+ private:
+  void Release() {  // mu_ held
+    count_ = 0;
+    ++gen_;
+    cv_.notify_all();
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  int n_;
+  int count_ = 0;
+  uint64_t gen_ = 0;
+};
+
 class FleetRunner {
  public:
   explicit FleetRunner(const FleetOptions& o) : o_(o), admin_(o.server, o.operator_token) {}
@@ -282,7 +318,7 @@ class FleetRunner {
     std::lock_guard<std::mutex> lock(progress_mu_);
     o_.progress(line);
   }
-  DriveOutput Drive(const DriveSpec& spec);
+  DriveOutput Drive(const DriveSpec& spec, Lockstep* lockstep);
   // The vehicle's rig: self-calibrated on its first drive (then kept), or the written one.
   absl::StatusOr<Rig> VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v);
   absl::StatusOr<std::vector<MapLine>> MapLines();
@@ -333,7 +369,11 @@ absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::
   return r.rig;
 }
 
-DriveOutput FleetRunner::Drive(const DriveSpec& spec) {
+DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
+  struct Leave {
+    Lockstep* l;
+    ~Leave() { l->Leave(); }
+  } leave{lockstep};
   DriveOutput out;
   DriveReport& rep = out.report;
   const FleetVehicle& fv = o_.vehicles[spec.vehicle];
@@ -412,6 +452,7 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec) {
   std::vector<double> frame_ms;
   const auto t0 = Clock::now();
   for (int64_t i = 0; i < n; ++i) {
+    lockstep->Arrive();  // frame 0: every vehicle of the round is calibrated and connected
     if (i == stop_at) {
       Progress(absl::StrFormat("round %d %s: stopping the server (fault injection)", spec.round, fv.id));
       o_.stop_server();
@@ -572,9 +613,10 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
     Progress(absl::StrFormat("== round %d/%d: %d vehicle%s%s", r, o_.rounds, nv, nv > 1 ? "s" : "",
                              round.repainted ? ", lot repainted (" + o_.repaint_variant + ")" : ""));
     std::vector<DriveOutput> drives(specs.size());
+    Lockstep lockstep(static_cast<int>(specs.size()));
     std::vector<std::thread> threads;
     for (size_t i = 0; i < specs.size(); ++i)
-      threads.emplace_back([&, i] { drives[i] = Drive(specs[i]); });
+      threads.emplace_back([&, i] { drives[i] = Drive(specs[i], &lockstep); });
     for (auto& t : threads) t.join();
     for (const DriveOutput& d : drives) RETURN_IF_ERROR(d.status);
 

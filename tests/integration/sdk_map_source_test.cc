@@ -160,6 +160,43 @@ TEST_F(SdkMapSourceTest, BackgroundRefreshPicksUpMapChanges) {
   EXPECT_TRUE(changed);
 }
 
+TEST_F(SdkMapSourceTest, SensorClockDrivesRefreshAndNoticesAStoppedServer) {
+  // Wall-clock periods of an hour: only the sensor clock can make the fetcher run.
+  PublishLot();
+  auto opts = Options(true);
+  opts.refresh_period = std::chrono::hours(1);
+  opts.retry_period = std::chrono::hours(1);
+  auto src = ServerMapSource::Create(opts);
+  ASSERT_TRUE(src.ok());
+  const Eigen::Vector2d c(10, 5);
+  ASSERT_FALSE((*src)->Query(c, 16.0)->from_cache_only);  // first query: fetched, waited for
+  const int64_t hour_ns = 3600LL * 1'000'000'000LL;
+  int64_t t = 5'000'000'000LL;
+  (*src)->AdvanceClock(t);
+  auto wait_requests = [&](int64_t n) {
+    for (int i = 0; i < 100 && (*src)->stats().requests < n; ++i) std::this_thread::sleep_for(milliseconds(20));
+    return (*src)->stats().requests;
+  };
+  const int64_t r0 = wait_requests(1);
+  (*src)->AdvanceClock(t += hour_ns / 2);  // not due yet
+  std::this_thread::sleep_for(milliseconds(200));
+  EXPECT_EQ((*src)->stats().requests, r0);
+  srv_.server->Stop();
+  (*src)->AdvanceClock(t += hour_ns);  // due: the refresh fails, the source says so
+  EXPECT_GT(wait_requests(r0 + 1), r0);
+  for (int i = 0; i < 100 && (*src)->server_reachable(); ++i) std::this_thread::sleep_for(milliseconds(20));
+  EXPECT_FALSE((*src)->server_reachable());
+  EXPECT_TRUE((*src)->Query(c, 16.0)->from_cache_only);
+  srv_.server->Start();
+  bool back = false;  // retries follow the sensor clock too
+  for (int i = 0; i < 100 && !back; ++i) {
+    (*src)->AdvanceClock(t += hour_ns);
+    std::this_thread::sleep_for(milliseconds(50));
+    back = (*src)->server_reachable();
+  }
+  EXPECT_TRUE(back) << (*src)->stats().last_error;
+}
+
 TEST_F(SdkMapSourceTest, PrefetchesAheadAlongTheMotion) {
   // Tiles along x: a marking in every 16 m tile from x = 0 to 96.
   SyntheticLot row;
