@@ -25,6 +25,7 @@ Localizer::Localizer(MapSource* map, LocalizerOptions options)
 
 void Localizer::SetInitialHint(const SE2& hint) {
   hint_ = hint;
+  hint_odom_.reset();
   initialized_ = false;
   candidate_.reset();
   window_.clear();
@@ -54,13 +55,6 @@ RegistrationResult Localizer::RegisterToMap(const FrameFeatures& frame, const SE
   return r;
 }
 
-std::optional<SE2> Localizer::SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const {
-  const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
-                                     options_.init_search, options_.registration);
-  if (!found) return std::nullopt;
-  return found->registration.target_from_source;
-}
-
 bool Localizer::Constrained(const RegistrationResult& r) const {
   if (!r.converged || r.degenerate || r.information.determinant() <= 0.0) return false;
   const Eigen::Matrix3d cov = r.information.inverse();
@@ -76,13 +70,15 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
   out.timestamp_ns = frame.timestamp_ns;
   out.status = LocalizationStatus::kInitializing;
   if (!hint_) return out;
-  out.world_from_body = *hint_;
+  if (!hint_odom_) hint_odom_ = odom.odom_from_body;
+  const SE2 hint = *hint_ * (hint_odom_->inverse() * odom.odom_from_body);
+  out.world_from_body = hint;
   RegistrationResult r;
   double overlap = 0.0;
   if (!candidate_) {
-    absl::Status st = RefreshMap(hint_->translation());
+    absl::Status st = RefreshMap(hint.translation());
     if (!st.ok()) return st;
-    const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, *hint_,
+    const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
                                        options_.init_search, options_.registration);
     if (!found) return out;
     r = found->registration;

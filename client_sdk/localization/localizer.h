@@ -4,7 +4,9 @@
 // (eq. (7)-(8)) passes a threshold, so the edge of the map or a repainted area does not pull
 // the pose. A sliding-window pose graph keeps the last valid localization results as absolute
 // factors, linked by odometry and gyro-yaw factors; states older than the window are fixed.
-// Start: from a coarse hint (entrance, GNSS) a search over position and yaw finds the pose.
+// Start: from a coarse hint (entrance, GNSS) a search over position and yaw finds the pose;
+// until it does, the hint moves with the odometry (a start where the map is thin or tentative
+// is left behind and the search goes on where the vehicle is).
 //
 // Frames: world W of the map; body B. Thread safety: not thread safe; one owner.
 #pragma once
@@ -93,7 +95,6 @@ class Localizer {
   // Registers against the map from `initial`; fills overlap and validity.
   RegistrationResult RegisterToMap(const FrameFeatures& frame, const SE2& initial,
                                    const RegistrationPrior* prior, double* overlap) const;
-  std::optional<SE2> SearchInitialPose(const FrameFeatures& frame, const SE2& hint) const;
   // Start-up with a hint: search (or follow the candidate), then start the window once the
   // view constrains the pose.
   absl::StatusOr<LocalizationResult> Initialize(const FrameFeatures& frame, const OdometryResult& odom);
@@ -104,6 +105,9 @@ class Localizer {
   LocalizerOptions options_;
   Odometry odometry_;
   std::optional<SE2> hint_;
+  // Odometry pose of the first frame after the hint: while no candidate is found the search
+  // runs at the hint carried along by the odometry, not where the vehicle started.
+  std::optional<SE2> hint_odom_;
   bool initialized_ = false;
   // Start-up candidate waiting for a constraining view (world pose at odometry pose
   // candidate_odom_), and the distance driven since it was found.
