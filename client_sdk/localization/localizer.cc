@@ -9,6 +9,9 @@
 #include "common/registration/alignment_search.h"
 
 namespace lessmap {
+namespace {
+constexpr int64_t kMaxYawFactorNs = 1'500'000'000;
+}  // namespace
 
 const char* LocalizationStatusName(LocalizationStatus s) {
   switch (s) {
@@ -21,7 +24,87 @@ const char* LocalizationStatusName(LocalizationStatus s) {
 }
 
 Localizer::Localizer(MapSource* map, LocalizerOptions options)
-    : map_(map), options_(options), odometry_(options.odometry) {}
+    : map_(map), options_(options), odometry_(options.odometry) {
+  yaw_rate_var_ = options_.yaw_rate_sigma_radps * options_.yaw_rate_sigma_radps;
+}
+
+SE2 Localizer::OdometryMotion(const SE2& a, int64_t ta, const SE2& b, int64_t tb) const {
+  const SE2 rel = a.inverse() * b;
+  const double dyaw = yaw_rate_ * 1e-9 * static_cast<double>(tb - ta);
+  if (dyaw == 0.0) return rel;
+  // The heading error grows along the interval: the translation turns by half of it.
+  const Eigen::Vector2d t = Eigen::Rotation2Dd(-0.5 * dyaw) * rel.translation();
+  return SE2(t.x(), t.y(), rel.yaw() - dyaw);
+}
+
+void Localizer::LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const SE2& odom) {
+  if (!options_.yaw_rate_from_fixes) return;
+  const double var = std::max(cov(2, 2), 1e-8);
+  // One measurement per baseline: the fix a baseline ago is the reference, then this one is.
+  if (yaw_fixes_.empty()) {
+    yaw_fixes_.push_back({t, fix.yaw(), odom.yaw(), var});
+    return;
+  }
+  const YawFix& ref = yaw_fixes_.front();
+  const double dt = 1e-9 * static_cast<double>(t - ref.t);
+  if (dt < options_.yaw_rate_baseline_s) return;
+  yaw_fixes_.clear();
+  yaw_fixes_.push_back({t, fix.yaw(), odom.yaw(), var});
+  if (dt > 10 * options_.yaw_rate_baseline_s) return;  // a long gap: start again from here
+  if (yaw_rate_ns_ > 0) {
+    const double walk_dt = 1e-9 * static_cast<double>(t - yaw_rate_ns_);
+    yaw_rate_var_ += options_.yaw_rate_walk_radps * options_.yaw_rate_walk_radps * std::max(0.0, walk_dt);
+  }
+  yaw_rate_ns_ = t;
+  // The odometry turned by d_odom where the map says d_world: its yaw rate is off by the
+  // difference over dt.
+  const double d_world = SE2(0, 0, fix.yaw() - ref.world_yaw).yaw();
+  const double d_odom = SE2(0, 0, odom.yaw() - ref.odom_yaw).yaw();
+  const double z = SE2(0, 0, d_odom - d_world).yaw() / dt;
+  const double r = (var + ref.var) / (dt * dt);
+  const double innov = z - yaw_rate_;
+  if (innov * innov > 9.0 * (yaw_rate_var_ + r)) return;  // an outlier fix
+  const double k = yaw_rate_var_ / (yaw_rate_var_ + r);
+  yaw_rate_ += k * innov;
+  yaw_rate_var_ *= 1.0 - k;
+}
+
+bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odom, const SE2& predicted,
+                           RegistrationResult* r, double* overlap) {
+  if (reloc_candidate_) {
+    // Confirm: the candidate carried by the odometry registers again, valid and constrained.
+    const SE2 pred = *reloc_candidate_ * (reloc_candidate_odom_.inverse() * odom.odom_from_body);
+    double ov = 0.0;
+    const RegistrationResult rr = RegisterToMap(frame, pred, nullptr, &ov);
+    const SE2 corr = pred.inverse() * rr.target_from_source;
+    const bool ok = rr.converged && ov >= options_.min_overlap && corr.translation().norm() <= 0.3 &&
+                    std::abs(corr.yaw()) <= 0.03 && Constrained(rr);
+    if (!ok) {
+      reloc_candidate_.reset();
+      return false;
+    }
+    reloc_candidate_ = rr.target_from_source;
+    reloc_candidate_odom_ = odom.odom_from_body;
+    if (++reloc_confirmed_ < options_.relocalize_confirm) return false;
+    reloc_candidate_.reset();
+    *r = rr;
+    *overlap = ov;
+    return true;
+  }
+  if (++reloc_frames_ < options_.relocalize_every) return false;
+  reloc_frames_ = 0;
+  if (static_cast<int>(target_.lines().size()) < 6) return false;
+  AlignmentSearchOptions so = options_.init_search;
+  so.radius_m = std::clamp(options_.relocalize_radius_per_m * since_fix_m_, options_.relocalize_min_radius_m,
+                           options_.relocalize_max_radius_m);
+  const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, predicted, so,
+                                     options_.registration);
+  if (!found || !Constrained(found->registration)) return false;
+  reloc_candidate_ = found->registration.target_from_source;
+  reloc_candidate_odom_ = odom.odom_from_body;
+  reloc_confirmed_ = 0;
+  return false;
+}
 
 void Localizer::SetInitialHint(const SE2& hint) {
   hint_ = hint;
@@ -126,6 +209,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
   State s{frame.timestamp_ns, odom.odom_from_body, *candidate_, true, *candidate_, cov};
   window_.push_back(s);
   last_odom_ = odom.odom_from_body;
+  last_ns_ = frame.timestamp_ns;
   last_world_ = *candidate_;
   since_fix_m_ = 0.0;
   candidate_.reset();
@@ -144,13 +228,17 @@ void Localizer::SolveWindow() {
     if (s.has_fix) graph.AddPrior(static_cast<int>(i), s.fix, s.fix_covariance);
     if (i == 0) continue;
     const State& p = window_[i - 1];
-    const SE2 rel = p.odom_pose.inverse() * s.odom_pose;
+    const SE2 rel = OdometryMotion(p.odom_pose, p.timestamp_ns, s.odom_pose, s.timestamp_ns);
     const double d = std::max(0.02, rel.translation().norm());
     const double st = options_.odometry_sigma_per_m * d, sy = options_.odometry_yaw_sigma_per_m * d + 1e-4;
     graph.AddOdometry(static_cast<int>(i) - 1, static_cast<int>(i), rel,
                       Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
+    // The gyro's yaw factor only over intervals the odometry still holds the samples of
+    // (it keeps about 2 s): across a longer gap the odometry factor carries the yaw.
+    if (s.timestamp_ns - p.timestamp_ns > kMaxYawFactorNs) continue;
     const PreintegratedMotion pre = odometry_.Preintegrated(p.timestamp_ns, s.timestamp_ns);
-    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), pre.delta.yaw(),
+    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i),
+                 pre.delta.yaw() - yaw_rate_ * 1e-9 * static_cast<double>(s.timestamp_ns - p.timestamp_ns),
                  std::sqrt(std::max(pre.covariance(2, 2), 1e-8)));
   }
   graph.Optimize();
@@ -165,7 +253,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   if (!initialized_) return Initialize(frame, odom);
 
   // Predict from the last estimate with the odometry increment.
-  const SE2 rel = last_odom_.inverse() * odom.odom_from_body;
+  const SE2 rel = OdometryMotion(last_odom_, last_ns_, odom.odom_from_body, frame.timestamp_ns);
   const SE2 predicted = last_world_ * rel;
   absl::Status st = RefreshMap(predicted.translation());
   if (!st.ok()) return st;
@@ -179,13 +267,22 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     prior.information = Eigen::Vector3d(1 / (s * s), 1 / (s * s), 1 / (sy * sy)).asDiagonal();
   }
   double overlap = 0.0;
-  const RegistrationResult r = target_.empty() ? RegistrationResult{} : RegisterToMap(frame, predicted, &prior, &overlap);
-  out.overlap = overlap;
+  RegistrationResult r = target_.empty() ? RegistrationResult{} : RegisterToMap(frame, predicted, &prior, &overlap);
   out.map_lines = static_cast<int>(target_.lines().size());
   const SE2 corr = predicted.inverse() * r.target_from_source;
-  const bool valid = r.converged && overlap >= options_.min_overlap &&
-                     corr.translation().norm() <= options_.max_correction_m &&
-                     std::abs(corr.yaw()) <= options_.max_correction_rad;
+  bool valid = r.converged && overlap >= options_.min_overlap &&
+               corr.translation().norm() <= options_.max_correction_m &&
+               std::abs(corr.yaw()) <= options_.max_correction_rad;
+  if (valid) {
+    reloc_candidate_.reset();
+    reloc_frames_ = 0;
+  } else if (since_fix_m_ >= options_.relocalize_after_m && !target_.empty()) {
+    valid = Relocalize(frame, odom, predicted, &r, &overlap);
+    out.relocalized = valid;
+  }
+  out.overlap = overlap;
+  out.predicted = predicted;
+  out.since_fix_m = valid ? 0.0 : since_fix_m_;
 
   State s;
   s.timestamp_ns = frame.timestamp_ns;
@@ -199,6 +296,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     cov += Eigen::Vector3d(m.x() * m.x(), m.y() * m.y(), m.z() * m.z()).asDiagonal();
     s.fix_covariance = cov;
     since_fix_m_ = 0.0;
+    LearnYawRate(frame.timestamp_ns, s.fix, cov, odom.odom_from_body);
   }
   // The window holds the last `window_size` fixes plus the current state; invalid frames in
   // between are not kept (their motion is in the odometry factor of the next state).
@@ -214,6 +312,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   if (window_.size() > 1) SolveWindow();
 
   last_odom_ = odom.odom_from_body;
+  last_ns_ = frame.timestamp_ns;
   last_world_ = window_.back().world_pose;
   out.world_from_body = last_world_;
   out.valid = valid;
@@ -222,7 +321,8 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     out.status = LocalizationStatus::kLocalized;
   } else {
     const double sd = options_.odometry_sigma_per_m * since_fix_m_ + 0.02;
-    out.covariance = Eigen::Vector3d(sd * sd, sd * sd, 1e-4).asDiagonal();
+    const double sy = options_.odometry_yaw_sigma_per_m * since_fix_m_ + 0.003;
+    out.covariance = Eigen::Vector3d(sd * sd, sd * sd, sy * sy).asDiagonal();
     out.status = since_fix_m_ > options_.lost_after_m ? LocalizationStatus::kLost
                                                        : LocalizationStatus::kOdometryOnly;
   }

@@ -7,6 +7,11 @@
 // Start: from a coarse hint (entrance, GNSS) a search over position and yaw finds the pose;
 // until it does, the hint moves with the odometry (a start where the map is thin or tentative
 // is left behind and the search goes on where the vehicle is).
+// Unmapped stretches: the odometry's residual gyro bias is learned from the map fixes (the
+// yaw they change by vs the odometry's, over a few seconds), so the pose carried through an
+// unmapped aisle drifts less in heading; after `relocalize_after_m` without a valid fix the
+// vehicle searches again around the carried pose (radius growing with the distance), and a
+// candidate found counts only once the next frames confirm it.
 //
 // Frames: world W of the map; body B. Thread safety: not thread safe; one owner.
 #pragma once
@@ -55,6 +60,21 @@ struct LocalizerOptions {
   double init_max_sigma_m = 0.03;
   // Still unconstrained after this far: accept the candidate with its (large) covariance.
   double init_max_wait_m = 15.0;
+  // Residual gyro bias from the map fixes (scalar Kalman filter on the yaw-rate error of the
+  // odometry): fixes at least `yaw_rate_baseline_s` apart give one measurement.
+  bool yaw_rate_from_fixes = true;
+  double yaw_rate_baseline_s = 3.0;
+  double yaw_rate_sigma_radps = 0.004;  // prior
+  double yaw_rate_walk_radps = 2e-4;    // per sqrt(second)
+  // Relocalization after this far without a valid fix: every `relocalize_every` frames a
+  // search around the carried pose (radius 0.04 m per metre driven since the fix, within
+  // [1.5, 5] m); a found pose is accepted after `relocalize_confirm` more frames register
+  // to it (valid, constrained) from the odometry.
+  double relocalize_after_m = 8.0;
+  int relocalize_every = 3;
+  double relocalize_radius_per_m = 0.04;
+  double relocalize_min_radius_m = 1.5, relocalize_max_radius_m = 5.0;
+  int relocalize_confirm = 2;
 };
 
 struct LocalizationResult {
@@ -65,6 +85,11 @@ struct LocalizationResult {
   bool valid = false;     // this frame's map registration was used
   double overlap = 0.0;   // eq. (7) of this frame against the map
   int map_lines = 0;
+  // The pose the odometry alone carried to this frame from the last one (before this
+  // frame's registration), and the distance driven since the last valid fix (0 when valid).
+  SE2 predicted;
+  double since_fix_m = 0.0;
+  bool relocalized = false;  // this valid fix came from the relocalization search
 };
 
 class Localizer {
@@ -79,6 +104,8 @@ class Localizer {
   absl::StatusOr<LocalizationResult> ProcessFrame(const FrameFeatures& frame);
 
   const Odometry& odometry() const { return odometry_; }
+  // The residual yaw rate of the odometry learned from the fixes (rad/s, subtracted).
+  double yaw_rate_correction() const { return yaw_rate_; }
 
  private:
   struct State {
@@ -100,6 +127,14 @@ class Localizer {
   absl::StatusOr<LocalizationResult> Initialize(const FrameFeatures& frame, const OdometryResult& odom);
   bool Constrained(const RegistrationResult& r) const;
   void SolveWindow();
+  // The odometry's motion from (odom pose a, time ta) to (b, tb) with the learned yaw rate.
+  SE2 OdometryMotion(const SE2& a, int64_t ta, const SE2& b, int64_t tb) const;
+  // A valid fix at `t`: one measurement of the odometry's yaw-rate error.
+  void LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const SE2& odom);
+  // The relocalization search and its confirmation; true with `*r` and `*overlap` when a
+  // confirmed pose is found.
+  bool Relocalize(const FrameFeatures& frame, const OdometryResult& odom, const SE2& predicted,
+                  RegistrationResult* r, double* overlap);
 
   MapSource* map_;
   LocalizerOptions options_;
@@ -118,6 +153,21 @@ class Localizer {
   SE2 last_odom_;
   SE2 last_world_;
   double since_fix_m_ = 0.0;
+  int64_t last_ns_ = 0;
+  // Yaw-rate error of the odometry (Kalman state, variance) and recent fixes (time, world
+  // yaw, odometry yaw, yaw variance) for its measurements.
+  double yaw_rate_ = 0.0, yaw_rate_var_ = 0.0;
+  int64_t yaw_rate_ns_ = 0;
+  struct YawFix {
+    int64_t t;
+    double world_yaw, odom_yaw, var;
+  };
+  std::deque<YawFix> yaw_fixes_;
+  // Relocalization: frames since the last search, the candidate and its confirmations.
+  int reloc_frames_ = 0;
+  std::optional<SE2> reloc_candidate_;
+  SE2 reloc_candidate_odom_;
+  int reloc_confirmed_ = 0;
   // Map cache: rebuilt when the tile set around the vehicle changes.
   uint64_t map_signature_ = 0;
   bool have_map_ = false;

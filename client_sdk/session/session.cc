@@ -9,6 +9,7 @@
 #include "client_sdk/localization/localizer.h"
 #include "client_sdk/mapping/local_mapper.h"
 #include "client_sdk/mapping/map_builder.h"
+#include "client_sdk/mapping/pose_graph.h"
 #include "client_sdk/net/map_client.h"
 #include "client_sdk/net/server_map_source.h"
 #include "client_sdk/net/upload_queue.h"
@@ -47,17 +48,134 @@ struct Session::Impl {
   std::optional<Pose> latest;
   std::function<void(const Pose&)> callback;
   SessionStats stats;
-  // The open keyframe's covariance and validity (taken at its first frame).
+  // The open keyframe's covariance and validity (taken at its first frame), whether its first
+  // frame had no valid fix (it belongs to an unlocalized stretch) and where on the stretch.
   Eigen::Matrix3d open_covariance = Eigen::Matrix3d::Identity() * 1e-4;
   bool open_valid = false;
+  bool open_held = false;
+  double open_s_m = 0.0;
   uint64_t next_keyframe_id = 1;
   std::vector<MapKeyframe> batch;
 
-  absl::Status QueueKeyframe(const LocalKeyframe& kf) {
-    batch.push_back(kf.ToMapKeyframe(next_keyframe_id++, SE2::Identity(), open_covariance, open_valid,
+  // Map update through unlocalized stretches (ODOMETRY_ONLY, LOST: an unmapped aisle, a
+  // repainted area): the vehicle keeps mapping from the pose the odometry carries. Keyframes
+  // that start without a valid fix are held with that pose; when a fix comes back, a pose
+  // graph from the last fix before the stretch through the held keyframes to the fix after
+  // it (odometry factors) corrects them, as the paper's factor graph gives a continuous
+  // trajectory, and they are queued with the covariance left at their place on the stretch.
+  // A drive that ends (or holds too many) queues them as carried, covariance grown with the
+  // distance. The pose reported for the frames is not changed: their status stays honest.
+  struct Held {
+    LocalKeyframe kf;
+    Eigen::Matrix3d covariance;
+    double s_m;  // distance from the stretch's start to the keyframe's first frame
+  };
+  static constexpr size_t kMaxHeld = 200;  // ~400 m of keyframes
+  bool have_fix = false;                   // a valid fix since the start
+  SE2 last_fix;                            // pose of the last frame with a valid fix
+  bool in_stretch = false;
+  double stretch_m = 0.0;                  // driven since the stretch's start (carried path)
+  SE2 last_pose;                           // the previous frame's pose
+  std::vector<Held> held;
+
+  absl::Status QueueKeyframe(const LocalKeyframe& kf, const Eigen::Matrix3d& covariance, bool valid) {
+    batch.push_back(kf.ToMapKeyframe(next_keyframe_id++, SE2::Identity(), covariance, valid,
                                      mapper->options().observed_cell_m));
     ++stats.keyframes;
     if (static_cast<int>(batch.size()) >= options.keyframes_per_upload) return SendBatch();
+    return absl::OkStatus();
+  }
+  absl::Status Closed(const LocalKeyframe& kf) {
+    if (open_held && in_stretch) {
+      held.push_back({kf, open_covariance, open_s_m});
+      ++stats.keyframes_carried;
+      if (held.size() > kMaxHeld) {
+        RETURN_IF_ERROR(QueueKeyframe(held.front().kf, held.front().covariance, false));
+        held.erase(held.begin());
+      }
+      return absl::OkStatus();
+    }
+    return QueueKeyframe(kf, open_covariance, open_valid);
+  }
+  // Queues the held keyframes as carried (no fix came back).
+  absl::Status QueueHeld() {
+    for (const Held& h : held) RETURN_IF_ERROR(QueueKeyframe(h.kf, h.covariance, false));
+    held.clear();
+    return absl::OkStatus();
+  }
+  // A fix came back: `predicted` is where the odometry carried this frame, `fix` where the
+  // map puts it. Corrects the held keyframes and queues them.
+  absl::Status ResolveStretch(const SE2& predicted, const SE2& fix, const Eigen::Matrix3d& fix_cov) {
+    in_stretch = false;
+    if (held.empty()) return absl::OkStatus();
+    const double total = std::max(stretch_m, 1e-3);
+    const SE2 jump = predicted.inverse() * fix;
+    // A jump larger than the odometry could have drifted is not trusted to bend the stretch.
+    if (jump.translation().norm() > 0.5 + 0.05 * total || std::abs(jump.yaw()) > 0.05 + 0.003 * total)
+      return QueueHeld();
+    const LocalizerOptions lo;
+    auto motion_cov = [&](double d) {
+      d = std::max(0.05, d);
+      const double st = lo.odometry_sigma_per_m * d, sy = lo.odometry_yaw_sigma_per_m * d + 1e-4;
+      return Eigen::Matrix3d(Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
+    };
+    PoseGraph graph;
+    graph.AddNode(last_fix);
+    graph.SetConstant(0);
+    SE2 prev = last_fix;
+    double prev_s = 0.0;
+    for (const Held& h : held) {
+      const int i = graph.AddNode(h.kf.frame_from_keyframe);
+      graph.AddOdometry(i - 1, i, prev.inverse() * h.kf.frame_from_keyframe, motion_cov(h.s_m - prev_s));
+      prev = h.kf.frame_from_keyframe;
+      prev_s = h.s_m;
+    }
+    const int end = graph.AddNode(predicted);
+    graph.AddOdometry(end - 1, end, prev.inverse() * predicted, motion_cov(total - prev_s));
+    graph.AddPrior(end, fix, fix_cov);
+    if (!graph.Optimize()) return QueueHeld();
+    for (size_t k = 0; k < held.size(); ++k) {
+      Held& h = held[k];
+      h.kf.frame_from_keyframe = graph.node(static_cast<int>(k) + 1);
+      // Pinned at both ends: the uncertainty left is largest in the middle of the stretch.
+      const double d = std::min(h.s_m, std::max(0.0, total - h.s_m));
+      const double sd = lo.odometry_sigma_per_m * d + 0.02, sy = lo.odometry_yaw_sigma_per_m * d + 0.003;
+      h.covariance = Eigen::Vector3d(sd * sd, sd * sd, sy * sy).asDiagonal();
+      ++stats.keyframes_corrected;
+    }
+    return QueueHeld();
+  }
+  // Map update with one localized (or carried) frame.
+  absl::Status MapFrame(const FrameFeatures& features, const LocalizationResult& r,
+                        const std::vector<Eigen::Vector2d>& observed) {
+    const double step = have_fix ? (r.predicted.translation() - last_pose.translation()).norm() : 0.0;
+    if (r.valid && in_stretch) {
+      // The frames before this one belong to the stretch: close its open keyframe first.
+      stretch_m += step;
+      if (std::optional<LocalKeyframe> closed = mapper->Flush()) RETURN_IF_ERROR(Closed(*closed));
+      RETURN_IF_ERROR(ResolveStretch(r.predicted, r.world_from_body, r.covariance));
+    } else if (!r.valid && have_fix) {
+      if (!in_stretch) {
+        in_stretch = true;
+        stretch_m = 0.0;
+      }
+      stretch_m += step;
+    }
+    const bool was_open = mapper->has_open_keyframe();
+    std::optional<LocalKeyframe> closed = mapper->AddFrame(features, r.world_from_body, observed);
+    if (closed) RETURN_IF_ERROR(Closed(*closed));
+    if (!was_open || closed) {
+      open_covariance = r.covariance;
+      open_valid = r.valid;
+      open_held = !r.valid && in_stretch;
+      open_s_m = stretch_m;
+    }
+    open_valid = open_valid || r.valid;
+    if (r.valid) {
+      have_fix = true;
+      last_fix = r.world_from_body;
+    }
+    last_pose = r.world_from_body;
     return absl::OkStatus();
   }
   // The first visit's keyframes (optimized poses, builder frame = body at the first frame)
@@ -266,22 +384,15 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
     pose.map_lines = r.map_lines;
 
     if (s.mapper && !s.first_visit) {
-      // Map update from the fused world trajectory; nothing while initializing or lost.
-      if (r.status == LocalizationStatus::kLocalized || r.status == LocalizationStatus::kOdometryOnly) {
+      // Map update from the fused world trajectory, localized or carried by the odometry
+      // through an unlocalized stretch; nothing while initializing.
+      if (r.status != LocalizationStatus::kInitializing) {
         const LocalMapperOptions& mo = s.mapper->options();
-        const bool was_open = s.mapper->has_open_keyframe();
-        std::optional<LocalKeyframe> closed = s.mapper->AddFrame(
-            features, r.world_from_body,
-            ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(), mo.observed_cell_m,
-                          mo.observed_min_fraction));
-        if (closed) RETURN_IF_ERROR(s.QueueKeyframe(*closed));
-        if (!was_open || closed) {
-          s.open_covariance = r.covariance;
-          s.open_valid = r.valid;
-        }
-        s.open_valid = s.open_valid || r.valid;
+        RETURN_IF_ERROR(s.MapFrame(features, r,
+                                   ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
+                                                 mo.observed_cell_m, mo.observed_min_fraction)));
       } else if (std::optional<LocalKeyframe> closed = s.mapper->Flush()) {
-        RETURN_IF_ERROR(s.QueueKeyframe(*closed));
+        RETURN_IF_ERROR(s.Closed(*closed));
       }
     }
     ++s.stats.frames;
@@ -312,8 +423,9 @@ absl::Status Session::Flush(std::chrono::milliseconds timeout) {
     if (!impl_->mapper) return absl::OkStatus();
     RETURN_IF_ERROR(impl_->QueueFirstVisit());
     if (std::optional<LocalKeyframe> closed = impl_->mapper->Flush()) {
-      RETURN_IF_ERROR(impl_->QueueKeyframe(*closed));
+      RETURN_IF_ERROR(impl_->Closed(*closed));
     }
+    RETURN_IF_ERROR(impl_->QueueHeld());  // no fix came back: as carried
     RETURN_IF_ERROR(impl_->SendBatch());
     queue = impl_->queue.get();
   }

@@ -201,6 +201,8 @@ struct FrameRecord {
   SE2 truth;     // world
   sdk::PoseStatus status;
   bool from_cache = false;
+  double overlap = 0.0;
+  int map_lines = 0;
 };
 
 struct ErrorAccumulator {
@@ -370,9 +372,16 @@ absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::
 }
 
 DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
+  // Leaves the lockstep once: after the last frame (before Flush, which may wait for a server
+  // another vehicle restarts) or on an early return.
   struct Leave {
     Lockstep* l;
-    ~Leave() { l->Leave(); }
+    bool left = false;
+    void Now() {
+      if (!left) l->Leave();
+      left = true;
+    }
+    ~Leave() { Now(); }
   } leave{lockstep};
   DriveOutput out;
   DriveReport& rep = out.report;
@@ -477,7 +486,7 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
     }
     frame_ms.push_back(s.stats().last_frame_ms);
     FrameRecord r{SE2(pose->x, pose->y, pose->yaw), SE2::FromIsometry3(f.world_from_body), pose->status,
-                  pose->map_from_cache_only};
+                  pose->map_from_cache_only, pose->overlap, pose->map_lines};
     if (!out.frames.empty()) rep.route_m += (r.truth.translation() - out.frames.back().truth.translation()).norm();
     out.frames.push_back(r);
     ++rep.status[static_cast<int>(pose->status)];
@@ -489,6 +498,7 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
                                std::chrono::duration<double>(Clock::now() - t0).count()));
     }
   }
+  leave.Now();
   // A stopped server that never restarted would make Flush wait its whole timeout.
   const absl::Status flushed = s.Flush(std::chrono::seconds(90));
   if (!flushed.ok()) Progress(absl::StrCat(fv.id, ": ", flushed.message()));
@@ -502,6 +512,15 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   rep.uploads_acked = st.uploads_acked;
   rep.uploads_pending = static_cast<int64_t>(st.uploads_pending);
   rep.frame_ms_median = Median(frame_ms);
+  // Per frame, for looking into a drive: the estimate (map frame), the truth, status, overlap.
+  std::ofstream csv(vdir / absl::StrCat("frames_r", spec.round, ".csv"));
+  csv << "frame,x,y,yaw,true_x,true_y,true_yaw,status,cache,overlap,map_lines,ms\n";
+  for (size_t i = 0; i < out.frames.size(); ++i) {
+    const FrameRecord& r = out.frames[i];
+    csv << absl::StrFormat("%d,%.3f,%.3f,%.4f,%.3f,%.3f,%.4f,%s,%d,%.3f,%d,%.2f\n", i, r.estimate.x(), r.estimate.y(),
+                           r.estimate.yaw(), r.truth.x(), r.truth.y(), r.truth.yaw(), sdk::PoseStatusName(r.status),
+                           r.from_cache ? 1 : 0, r.overlap, r.map_lines, i < frame_ms.size() ? frame_ms[i] : 0.0);
+  }
   return out;
 }
 

@@ -77,7 +77,10 @@ struct SessionOptions {
   double initial_y = 0.0;
   double initial_yaw = 0.0;
   // Map update (DESIGN.md section 12): build keyframe maps from the localized trajectory
-  // and upload them. Needs the server map source and queue_dir.
+  // and upload them. Needs the server map source and queue_dir. The vehicle keeps mapping
+  // where it cannot localize (an unmapped aisle: ODOMETRY_ONLY, then LOST), from the pose the
+  // odometry carries; those keyframes wait for the next fix, which corrects them along the
+  // stretch, and go up with their covariance (the server weighs them by it).
   bool map_update = false;
   std::string queue_dir;            // durable upload queue
   size_t max_pending_uploads = 512;  // beyond: the oldest pending upload is dropped
@@ -101,6 +104,10 @@ struct SessionStats {
   int64_t frames = 0;
   int64_t localized_frames = 0;
   int64_t keyframes = 0;          // closed keyframes queued for upload
+  // Map update through unlocalized stretches (ODOMETRY_ONLY, LOST): keyframes started there
+  // from the pose the odometry carried, and of those, corrected when a fix came back.
+  int64_t keyframes_carried = 0;
+  int64_t keyframes_corrected = 0;
   int64_t uploads_enqueued = 0;
   int64_t uploads_acked = 0;
   int64_t uploads_dropped = 0;
