@@ -3,6 +3,7 @@
 // `eval` parent.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -23,8 +24,20 @@ struct EvalFrontEndArgs {
   std::string dataset;
   int every = 1;
   std::string json_path;
+  // Diagnostic: "truth" projects with the recorded ground-truth pitch/roll instead of the
+  // IMU estimate (an upper bound for the attitude compensation; evaluation only).
+  std::string attitude = "imu";
   FrontEndFlags fe;
 };
+
+// Pitch and roll of a recorded world_from_body (Z-Y-X), for --attitude truth only.
+BodyAttitude GroundTruthAttitude(const StampedPose& pose) {
+  const Eigen::Matrix3d r = pose.world_from_body.linear();
+  BodyAttitude a;
+  a.pitch_rad = -std::asin(std::clamp(r(2, 0), -1.0, 1.0));
+  a.roll_rad = std::atan2(r(2, 1), r(2, 2));
+  return a;
+}
 
 absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   auto ds = Dataset::Open(a.dataset);
@@ -37,14 +50,23 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   FrontEndEvaluator evaluator(*gt, fe->stitcher(), ds->rig(), fe->options().stitch);
   std::vector<double> ms;
   size_t points = 0, lines = 0;
+  SensorCursor sensors(*ds);
+  double att_err2[2] = {0, 0};
+  int att_n = 0;
   for (size_t i = 0; i < ds->num_frames(); i += static_cast<size_t>(a.every)) {
     auto images = LoadFrameImages(*ds, i);
     if (!images.ok()) return images.status();
     const int64_t t = ds->frame_timestamps()[i];
     auto pose = GroundTruthPose(*ds, t);
     if (!pose.ok()) return pose.status();
+    if (a.attitude == "imu") sensors.FeedUntil(t, *fe);
+    const BodyAttitude truth = GroundTruthAttitude(*pose);
+    const BodyAttitude used = a.attitude == "truth" ? truth : fe->EstimatedAttitude(t);
+    att_err2[0] += std::pow(used.pitch_rad - truth.pitch_rad, 2);
+    att_err2[1] += std::pow(used.roll_rad - truth.roll_rad, 2);
+    ++att_n;
     const auto t0 = std::chrono::steady_clock::now();
-    auto features = fe->Process(*images, t);
+    auto features = fe->Process(*images, t, used);
     const auto t1 = std::chrono::steady_clock::now();
     if (!features.ok()) return features.status();
     ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
@@ -71,6 +93,8 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   std::printf("  %-44s %10.0f\n", "contour points per frame", points / n);
   std::printf("  %-44s %10.2f\n", "extracted line length per frame [m]", s.extracted_m / n);
   std::printf("  %-44s %10.2f\n", "visible true edge length per frame [m]", s.visible_m / n);
+  std::printf("  %-44s %6.3f %.3f\n", "attitude error RMS pitch, roll [deg]",
+              std::sqrt(att_err2[0] / att_n) * 180 / M_PI, std::sqrt(att_err2[1] / att_n) * 180 / M_PI);
   std::printf("  %-44s %10.2f\n", "time per frame, median [ms, 1 thread]", median);
   std::printf("  %-44s %10.2f\n", "time per frame, p90 [ms, 1 thread]", p90);
   if (!a.json_path.empty()) {
@@ -101,6 +125,10 @@ CLI::App* RegisterEvalCommand(CLI::App& app) {
   fe->add_option("DATASET", args->dataset, "data set directory")->required();
   fe->add_option("--every", args->every, "use every N-th frame")->check(CLI::PositiveNumber);
   fe->add_option("--json", args->json_path, "also write the figures to this JSON file");
+  fe->add_option("--attitude", args->attitude,
+                 "body pitch/roll for the projection: imu (estimated from the IMU and wheels, "
+                 "default), none (level body), truth (recorded ground truth: diagnostic bound)")
+      ->check(CLI::IsMember({"imu", "none", "truth"}));
   AddFrontEndFlags(fe, &args->fe);
   fe->callback([args] {
     const absl::Status st = RunEvalFrontEnd(*args);

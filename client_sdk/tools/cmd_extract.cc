@@ -53,6 +53,8 @@ absl::Status RunExtract(const ExtractArgs& a) {
   auto images = LoadFrameImages(*ds, a.frame);
   if (!images.ok()) return images.status();
   const int64_t t = ds->frame_timestamps()[a.frame];
+  SensorCursor sensors(*ds);
+  sensors.FeedUntil(t, *fe);  // the body attitude at the frame
   auto features = fe->Process(*images, t);
   if (!features.ok()) return features.status();
   std::error_code ec;

@@ -58,6 +58,7 @@ absl::Status RunGtMap(const GtMapArgs& a) {
   if (!fe.ok()) return fe.status();
 
   KnownPoseMapper mapper;
+  SensorCursor fe_sensors(*ds);
   const size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < n; ++i) {
@@ -66,6 +67,7 @@ absl::Status RunGtMap(const GtMapArgs& a) {
     if (!gt.ok()) return gt.status();
     auto images = LoadFrameImages(*ds, i);
     if (!images.ok()) return images.status();
+    fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
     auto features = fe->Process(*images, t);
     if (!features.ok()) return features.status();
     mapper.AddFrame(*features, gt->Planar());
@@ -175,12 +177,13 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
   std::vector<double> fe_ms, loc_ms;
   int counts[4] = {0, 0, 0, 0};
   int from_cache_frames = 0;  // server source unreachable at that frame
-  SensorCursor sensors(*ds);
+  SensorCursor sensors(*ds), fe_sensors(*ds);
   const size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
     sensors.FeedUntil(t, localizer);
+    fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
     auto images = LoadFrameImages(*ds, i);
     if (!images.ok()) return images.status();
     const auto t0 = std::chrono::steady_clock::now();

@@ -22,6 +22,9 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
                 "refine the camera rotations from the first driving frames (default on)");
   cmd->add_option("--calib-frames", flags->calib_frames, "frames for --self-calibrate")
       ->check(CLI::Range(10, 2000));
+  cmd->add_flag("--imu-attitude,!--no-imu-attitude", flags->imu_attitude,
+                "project to the ground with the body pitch/roll estimated from the IMU and "
+                "wheels (default on)");
 }
 
 namespace {
@@ -40,6 +43,7 @@ absl::StatusOr<FrontEnd> MakeFrontEndForRig(const Dataset& dataset, const Rig& r
   FrontEndOptions options;
   options.grid.cell_m = flags.cell_m;
   if (flags.min_confidence >= 0.0) options.stitch.min_confidence = flags.min_confidence;
+  options.compensate_attitude = flags.imu_attitude;
   return FrontEnd::Create(rig, options, std::move(*segmenter));
 }
 
@@ -55,9 +59,11 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
       SelectCalibrationFrames(dataset.frame_timestamps(), dataset.imu(), dataset.wheel(), options);
   std::vector<CalibrationFrame> frames;
   frames.reserve(selected.size());
+  SensorCursor sensors(dataset);
   for (size_t i : selected) {
     auto images = LoadFrameImages(dataset, i);
     if (!images.ok()) return images.status();
+    sensors.FeedUntil(dataset.frame_timestamps()[i], *fe);
     auto features = fe->Process(*images, dataset.frame_timestamps()[i]);
     if (!features.ok()) return features.status();
     frames.push_back(MakeCalibrationFrame(*features, fe->stitcher(), &fe->last_bev_label()));

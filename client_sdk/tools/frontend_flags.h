@@ -22,14 +22,19 @@ struct FrontEndFlags {
   // improve consistency.
   bool self_calibrate = true;
   int calib_frames = ExtrinsicRefinementOptions{}.max_frames;
+  // Body pitch/roll from the data set's IMU and wheels in the projection to the ground
+  // (FrontEnd::AddImu / AddWheel); off: the nominal level body.
+  bool imu_attitude = true;
 };
 
-// Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate and
-// --calib-frames to `cmd`.
+// Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate,
+// --calib-frames and --[no-]imu-attitude to `cmd`.
 void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 
 // Builds the front end for the data set's calibration, refined first by SelfCalibrate()
-// unless flags.self_calibrate is off (one summary line goes to stderr).
+// unless flags.self_calibrate is off (one summary line goes to stderr). Callers feed it the
+// data set's IMU and wheel samples up to each frame (SensorCursor::FeedUntil(t, front_end));
+// with flags.imu_attitude off it ignores them.
 absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags);
 
 // Runs the front end with the written rig on up to `max_frames` driving frames from the start

@@ -1,7 +1,9 @@
 #include "common/frontend/bev.h"
 
+#include <algorithm>
 #include <cmath>
 
+#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -27,6 +29,16 @@ bool SegmentHitsBox(const Eigen::Vector3d& from, const Eigen::Vector3d& to, doub
   }
   return true;
 }
+
+// level_from_body for a body pitched by `pitch` and rolled by `roll` (Z-Y-X, yaw 0).
+Eigen::Matrix3d Tilt(double pitch, double roll) {
+  return (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+// Fixed-point remap entries as cv::convertMaps writes them (INTER_BITS = 5).
+constexpr int kInterBits = 5, kInterTab = 1 << kInterBits;
 
 }  // namespace
 
@@ -74,6 +86,7 @@ absl::StatusOr<BevStitcher> BevStitcher::Create(const Rig& rig, const BevGridOpt
   cv::Mat map_x(rows, cols, CV_32F, cv::Scalar(-100.f)), map_y(rows, cols, CV_32F, cv::Scalar(-100.f));
   int row_offset = 0;
   for (size_t i = 0; i < rig.cameras.size(); ++i) {
+    s.camera_row_offset_.push_back(row_offset);
     const CameraInfo& cam = rig.cameras[i];
     Camera& c = s.cameras_[i];
     const Eigen::Isometry3d camera_from_body = cam.body_from_camera.inverse();
@@ -131,6 +144,38 @@ absl::StatusOr<BevStitcher> BevStitcher::Create(const Rig& rig, const BevGridOpt
   map_x = map_x(roi).clone();
   map_y = map_y(roi).clone();
   s.known_ = s.owner_ >= 0;
+  // Attitude Jacobians of every known cell's sample position, by central differences.
+  const double eps = 0.25 * M_PI / 180.0;
+  const Eigen::Matrix3d tilts[4] = {Tilt(eps, 0.0).transpose(), Tilt(-eps, 0.0).transpose(),
+                                    Tilt(0.0, eps).transpose(), Tilt(0.0, -eps).transpose()};
+  for (int r = 0; r < s.grid_.rows(); ++r) {
+    for (int col = 0; col < s.grid_.cols(); ++col) {
+      const int cam = s.owner_.at<int8_t>(r, col);
+      if (cam < 0) continue;
+      const CameraInfo& info = rig.cameras[cam];
+      const Eigen::Isometry3d camera_from_body = info.body_from_camera.inverse();
+      const Eigen::Vector2d p = s.grid_.CellToBody(col, r);
+      const Eigen::Vector3d ground(p.x(), p.y(), 0.0);
+      Eigen::Vector2d uv[4];
+      bool ok = true;
+      for (int k = 0; k < 4 && ok; ++k)
+        ok = info.model.RayToPixel(camera_from_body * (tilts[k] * ground), &uv[k]);
+      CellSample c;
+      c.index = r * s.grid_.cols() + col;
+      c.u = map_x.at<float>(r, col);
+      c.v = map_y.at<float>(r, col);
+      const Eigen::Vector2d dp = ok ? Eigen::Vector2d((uv[0] - uv[1]) / (2 * eps)) : Eigen::Vector2d::Zero();
+      const Eigen::Vector2d dr = ok ? Eigen::Vector2d((uv[2] - uv[3]) / (2 * eps)) : Eigen::Vector2d::Zero();
+      c.du_dp = static_cast<float>(dp.x());
+      c.dv_dp = static_cast<float>(dp.y());
+      c.du_dr = static_cast<float>(dr.x());
+      c.dv_dr = static_cast<float>(dr.y());
+      c.v_lo = static_cast<float>(s.camera_row_offset_[cam]);
+      c.v_hi = static_cast<float>(s.camera_row_offset_[cam] + s.cameras_[cam].height - 1);
+      c.u_hi = static_cast<float>(s.cameras_[cam].width - 1);
+      s.cells_.push_back(c);
+    }
+  }
   cv::convertMaps(map_x, map_y, s.map_fixed_, s.map_interp_, CV_16SC2, false);
   cv::Mat unused;
   cv::convertMaps(map_x, map_y, s.map_nearest_, unused, CV_16SC2, true);
@@ -163,19 +208,65 @@ absl::Status BevStitcher::Stack(const std::vector<cv::Mat>& images, int type) co
   return absl::OkStatus();
 }
 
-absl::Status BevStitcher::RemapBgr(const std::vector<cv::Mat>& bgr, cv::Mat* out) const {
+void BevStitcher::BuildTiltedMaps(const BodyAttitude& a, bool nearest) const {
+  cv::Mat& fixed = nearest ? frame_nearest_ : frame_fixed_;
+  if (fixed.empty()) fixed = (nearest ? map_nearest_ : map_fixed_).clone();
+  if (!nearest && frame_interp_.empty()) frame_interp_ = map_interp_.clone();
+  const float dp = static_cast<float>(a.pitch_rad), dr = static_cast<float>(a.roll_rad);
+  auto* xy = reinterpret_cast<int16_t*>(fixed.data);
+  auto* tab = nearest ? nullptr : reinterpret_cast<uint16_t*>(frame_interp_.data);
+  for (const CellSample& c : cells_) {
+    // Clamped to the owner camera's image, so a sample never reads a neighbour in the stack.
+    const float u = std::clamp(c.u + c.du_dp * dp + c.du_dr * dr, 0.f, c.u_hi);
+    const float v = std::clamp(c.v + c.dv_dp * dp + c.dv_dr * dr, c.v_lo, c.v_hi);
+    if (nearest) {
+      xy[2 * c.index] = static_cast<int16_t>(std::lrint(u));
+      xy[2 * c.index + 1] = static_cast<int16_t>(std::lrint(v));
+    } else {
+      const int iu = static_cast<int>(std::lrint(u * kInterTab));
+      const int iv = static_cast<int>(std::lrint(v * kInterTab));
+      xy[2 * c.index] = static_cast<int16_t>(iu >> kInterBits);
+      xy[2 * c.index + 1] = static_cast<int16_t>(iv >> kInterBits);
+      tab[c.index] = static_cast<uint16_t>((iv & (kInterTab - 1)) * kInterTab + (iu & (kInterTab - 1)));
+    }
+  }
+}
+
+bool BevStitcher::CellPixel(int col, int row, const BodyAttitude& a, int* camera,
+                            Eigen::Vector2d* uv) const {
+  if (col < 0 || row < 0 || col >= grid_.cols() || row >= grid_.rows()) return false;
+  const int cam = owner_.at<int8_t>(row, col);
+  if (cam < 0) return false;
+  const int index = row * grid_.cols() + col;
+  auto it = std::lower_bound(cells_.begin(), cells_.end(), index,
+                             [](const CellSample& c, int i) { return c.index < i; });
+  if (it == cells_.end() || it->index != index) return false;
+  *camera = cam;
+  *uv = Eigen::Vector2d(it->u + it->du_dp * a.pitch_rad + it->du_dr * a.roll_rad,
+                        it->v + it->dv_dp * a.pitch_rad + it->dv_dr * a.roll_rad -
+                            camera_row_offset_[cam]);
+  return true;
+}
+
+absl::Status BevStitcher::RemapBgr(const std::vector<cv::Mat>& bgr, cv::Mat* out,
+                                   const BodyAttitude& attitude) const {
   absl::Status st = Stack(bgr, CV_8UC3);
   if (!st.ok()) return st;
-  cv::remap(stacked_, *out, map_fixed_, map_interp_, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-            cv::Scalar::all(0));
+  const bool level = attitude.IsLevel();
+  if (!level) BuildTiltedMaps(attitude, false);
+  cv::remap(stacked_, *out, level ? map_fixed_ : frame_fixed_, level ? map_interp_ : frame_interp_,
+            cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
   return absl::OkStatus();
 }
 
-absl::Status BevStitcher::RemapLabels(const std::vector<cv::Mat>& labels, cv::Mat* out) const {
+absl::Status BevStitcher::RemapLabels(const std::vector<cv::Mat>& labels, cv::Mat* out,
+                                      const BodyAttitude& attitude) const {
   absl::Status st = Stack(labels, CV_8U);
   if (!st.ok()) return st;
-  cv::remap(stacked_, *out, map_nearest_, cv::Mat(), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
-            cv::Scalar::all(0));
+  const bool level = attitude.IsLevel();
+  if (!level) BuildTiltedMaps(attitude, true);
+  cv::remap(stacked_, *out, level ? map_nearest_ : frame_nearest_, cv::Mat(), cv::INTER_NEAREST,
+            cv::BORDER_CONSTANT, cv::Scalar::all(0));
   return absl::OkStatus();
 }
 

@@ -13,10 +13,20 @@
 // Implementation: the camera images are stacked into one tall image and a single cv::remap
 // with fixed-point tables fills the whole grid, so a frame costs one pass over the grid.
 //
+// Body attitude: the tables are for the nominal (level) body. Every known cell also stores
+// the Jacobian of its sampled image position with respect to small body pitch and roll
+// (BodyAttitude, common/sensor/attitude_estimator.h), by central differences at start; a
+// frame with a non-level attitude rebuilds the fixed-point tables as position + J * (pitch,
+// roll), so every cell samples the pixel whose ray meets the tilted ground at that cell
+// (first order; the second-order term is below 0.01 px at 1 deg). The owner camera, the known
+// cells and the eq. (4) confidence stay those of the nominal body: at 1 deg of tilt the
+// confidence of a cell changes by under 0.02.
+//
 // Thread safety: BevStitcher is immutable after Create() except for the scratch buffer of
 // RemapBgr / RemapLabels, so one instance serves one thread at a time.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
@@ -25,6 +35,7 @@
 #include "absl/status/statusor.h"
 #include "common/camera/rig.h"
 #include "common/frontend/ipm.h"
+#include "common/sensor/attitude_estimator.h"
 
 namespace lessmap {
 
@@ -100,9 +111,16 @@ class BevStitcher {
   // Samples each camera's BGR image into the cells it owns (bilinear). `bgr[i]` is camera
   // i's CV_8UC3 image at the calibrated size. `out` receives a CV_8UC3 grid image, black in
   // unknown cells.
-  absl::Status RemapBgr(const std::vector<cv::Mat>& bgr, cv::Mat* out) const;
+  // With a non-level `attitude`, cells sample where the tilted body sees them.
+  absl::Status RemapBgr(const std::vector<cv::Mat>& bgr, cv::Mat* out,
+                        const BodyAttitude& attitude = {}) const;
   // The same for per-camera label images (CV_8U, nearest neighbour); unknown cells kInvalid.
-  absl::Status RemapLabels(const std::vector<cv::Mat>& labels, cv::Mat* out) const;
+  absl::Status RemapLabels(const std::vector<cv::Mat>& labels, cv::Mat* out,
+                           const BodyAttitude& attitude = {}) const;
+  // Position of cell (col, row) in its owner camera's image under `attitude` (pixels, u = column,
+  // v = row); false for an unknown cell.
+  bool CellPixel(int col, int row, const BodyAttitude& attitude, int* camera,
+                 Eigen::Vector2d* uv) const;
 
  private:
   struct Camera {
@@ -110,14 +128,27 @@ class BevStitcher {
     cv::Mat confidence;  // CV_32F, whole grid
     int width = 0, height = 0;
   };
+  // A known cell's sample position in the stacked image, its attitude Jacobian
+  // [du/dpitch, du/droll, dv/dpitch, dv/droll] (px/rad) and its camera's rows in the stack.
+  struct CellSample {
+    int32_t index;  // row * cols + col
+    float u, v;
+    float du_dp, du_dr, dv_dp, dv_dr;
+    float v_lo, v_hi, u_hi;
+  };
   absl::Status Stack(const std::vector<cv::Mat>& images, int type) const;
+  // Fills the per-frame tables for `attitude` (interpolating or nearest form).
+  void BuildTiltedMaps(const BodyAttitude& attitude, bool nearest) const;
 
   BevGrid grid_;
   std::vector<Camera> cameras_;
   cv::Mat owner_, confidence_, known_;
   // Remap tables from grid cells into the stacked camera images (cv::convertMaps forms).
   cv::Mat map_fixed_, map_interp_, map_nearest_;
+  std::vector<CellSample> cells_;
+  std::vector<int> camera_row_offset_;
   mutable cv::Mat stacked_;
+  mutable cv::Mat frame_fixed_, frame_interp_, frame_nearest_;
 };
 
 }  // namespace lessmap

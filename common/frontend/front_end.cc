@@ -22,15 +22,38 @@ absl::StatusOr<FrontEnd> FrontEnd::Create(const Rig& rig, const FrontEndOptions&
   if (!st.ok()) return st;
   fe.segmenter_ = std::move(segmenter);
   fe.extractor_ = std::make_unique<ContourLineExtractor>(options.contours);
+  fe.attitude_ = std::make_unique<AttitudeEstimator>(options.attitude);
   return fe;
+}
+
+void FrontEnd::AddImu(const ImuSample& s) {
+  attitude_->AddImu(s);
+  have_imu_ = true;
+}
+
+void FrontEnd::AddWheel(const WheelSample& s) { attitude_->AddWheel(s); }
+
+BodyAttitude FrontEnd::EstimatedAttitude(int64_t timestamp_ns) {
+  if (!have_imu_ || !options_.compensate_attitude) return BodyAttitude();
+  attitude_->AdvanceTo(timestamp_ns);
+  // Samples that stopped long before the frame say nothing about it.
+  if (timestamp_ns - attitude_->last_imu_ns() > 200'000'000) return BodyAttitude();
+  return attitude_->AttitudeAt(timestamp_ns);
 }
 
 absl::StatusOr<FrameFeatures> FrontEnd::Process(const std::vector<cv::Mat>& bgr_images,
                                                 int64_t timestamp_ns) {
+  return Process(bgr_images, timestamp_ns, EstimatedAttitude(timestamp_ns));
+}
+
+absl::StatusOr<FrameFeatures> FrontEnd::Process(const std::vector<cv::Mat>& bgr_images,
+                                                int64_t timestamp_ns,
+                                                const BodyAttitude& attitude) {
+  last_attitude_ = attitude;
   absl::Status st = segmenter_->BeginFrame(timestamp_ns);
   if (!st.ok()) return st;
   if (segmenter_->space() == Segmenter::Space::kBirdsEye) {
-    st = stitcher_->RemapBgr(bgr_images, &bev_bgr_);
+    st = stitcher_->RemapBgr(bgr_images, &bev_bgr_, attitude);
     if (!st.ok()) return st;
     auto label = segmenter_->Segment(bev_bgr_, kBirdsEyeComposite);
     if (!label.ok()) return label.status();
@@ -45,7 +68,7 @@ absl::StatusOr<FrameFeatures> FrontEnd::Process(const std::vector<cv::Mat>& bgr_
       if (!label.ok()) return label.status();
       camera_labels_[i] = std::move(*label);
     }
-    st = stitcher_->RemapLabels(camera_labels_, &bev_label_);
+    st = stitcher_->RemapLabels(camera_labels_, &bev_label_, attitude);
     if (!st.ok()) return st;
   }
   FrameFeatures f = extractor_->Extract(bev_label_, stitcher_->confidence(), grid());

@@ -5,6 +5,12 @@
 //              the owner camera of every cell and the remap tables (computed once);
 //   Process(): remap -> segment -> stitch -> border following -> normals -> region growing
 //              -> PCA line fit.
+// Body attitude: the projection to the ground follows the body's pitch and roll (braking,
+// turns, bumps) instead of the nominal level body. Process() takes the attitude explicitly,
+// or from the front end's own AttitudeEstimator when the caller feeds it the vehicle's IMU and
+// wheel samples (AddImu / AddWheel, in time order up to the frame). A caller without IMU data
+// gets the nominal level body, as before.
+//
 // With the classical segmenter the RGB is remapped into the grid first and segmented there,
 // so only pixels that land in the grid are processed; camera-space segmenters (label masks,
 // DNN) segment the camera images and their labels are remapped.
@@ -25,6 +31,8 @@
 #include "common/frontend/ipm.h"
 #include "common/frontend/segmenter.h"
 #include "common/geometry/features.h"
+#include "common/sensor/attitude_estimator.h"
+#include "common/sensor/samples.h"
 
 namespace lessmap {
 
@@ -37,6 +45,10 @@ struct FrontEndOptions {
   StitchOptions stitch;
   // Contour parameterization.
   ContourOptions contours;
+  // Attitude from the IMU and wheels fed through AddImu / AddWheel; false keeps the level
+  // body even when samples are fed.
+  bool compensate_attitude = true;
+  AttitudeEstimatorOptions attitude;
 };
 
 class FrontEnd {
@@ -45,9 +57,25 @@ class FrontEnd {
   static absl::StatusOr<FrontEnd> Create(const Rig& rig, const FrontEndOptions& options,
                                          std::unique_ptr<Segmenter> segmenter);
 
-  // `bgr_images[i]`: camera i's CV_8UC3 image, in rig order. Features in B, metres.
+  // The vehicle's IMU and wheel samples, in time order, up to each frame's timestamp: the
+  // front end estimates the body attitude from them (common/sensor/attitude_estimator.h).
+  // These make FrontEnd a sensor sink like MapBuilder (tools::SensorCursor::FeedUntil).
+  void AddImu(const ImuSample& s);
+  void AddWheel(const WheelSample& s);
+
+  // `bgr_images[i]`: camera i's CV_8UC3 image, in rig order. Features in B, metres (the level
+  // planar frame of the body origin). The attitude is the estimator's at `timestamp_ns` when
+  // IMU samples were fed (and compensate_attitude), else level.
   absl::StatusOr<FrameFeatures> Process(const std::vector<cv::Mat>& bgr_images,
                                         int64_t timestamp_ns);
+  // The same with an explicit attitude of the body relative to the nominal (level) one.
+  absl::StatusOr<FrameFeatures> Process(const std::vector<cv::Mat>& bgr_images,
+                                        int64_t timestamp_ns, const BodyAttitude& attitude);
+  // The attitude the estimator reports at `timestamp_ns` (level without IMU samples).
+  BodyAttitude EstimatedAttitude(int64_t timestamp_ns);
+  // The attitude the last Process() used.
+  const BodyAttitude& last_attitude() const { return last_attitude_; }
+  const AttitudeEstimator& attitude_estimator() const { return *attitude_; }
 
   const BevStitcher& stitcher() const { return *stitcher_; }
   const BevGrid& grid() const { return stitcher_->grid(); }
@@ -62,6 +90,9 @@ class FrontEnd {
   std::unique_ptr<BevStitcher> stitcher_;
   std::unique_ptr<Segmenter> segmenter_;
   std::unique_ptr<ContourLineExtractor> extractor_;
+  std::unique_ptr<AttitudeEstimator> attitude_;
+  bool have_imu_ = false;
+  BodyAttitude last_attitude_;
   cv::Mat bev_bgr_, bev_label_;
   std::vector<cv::Mat> camera_labels_;
 };

@@ -1,6 +1,7 @@
 #include "common/frontend/front_end.h"
 
 #include <filesystem>
+#include <cstdio>
 #include <fstream>
 
 #include <gtest/gtest.h>
@@ -137,6 +138,72 @@ TEST_F(FrontEndTest, LabelMaskSegmenterReadsShippedMasks) {
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.status().message().find("2000_label.png"), std::string::npos);
   std::filesystem::remove_all(dir);
+}
+
+// Mean distance from the line samples to the nearest true edge with the same normal.
+double MeanEdgeDistance(const FrameFeatures& f, const std::vector<Edge>& edges) {
+  double sum = 0.0;
+  int n = 0;
+  for (const LineFeature& l : f.lines)
+    for (int k = 0; k < 20; ++k) {
+      const Eigen::Vector2d q = l.p0 + (k + 0.5) / 20.0 * (l.p1 - l.p0);
+      double best = 1.0;
+      for (const Edge& e : edges)
+        if (e.n.dot(l.normal) > 0.9) best = std::min(best, SegDist(q, e));
+      sum += best;
+      ++n;
+    }
+  return n > 0 ? sum / n : 1.0;
+}
+
+TEST_F(FrontEndTest, BodyAttitudeProjectsOntoTheTiltedGround) {
+  // The body pitched nose-down by 1 deg and rolled left side down by 0.8 deg (rotated about
+  // its origin on the ground): the cameras see the ground through the tilted body. With the
+  // attitude the front end finds the stripes where they are; with the level body, or with
+  // the attitude's sign flipped, lines of the far ground miss by several centimetres.
+  const double pitch = 1.0 * M_PI / 180, roll = -0.8 * M_PI / 180;
+  Eigen::Isometry3d level_from_body = Eigen::Isometry3d::Identity();
+  level_from_body.linear() = (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+                              Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+                                 .toRotationMatrix();
+  const auto texture = testing::ParkingTexture(ParkingStripes());
+  std::vector<cv::Mat> images;
+  for (size_t i = 0; i < rig_->cameras.size(); ++i) {
+    CameraInfo tilted = rig_->cameras[i];
+    tilted.body_from_camera = level_from_body * tilted.body_from_camera;
+    images.push_back(testing::RenderCamera(tilted, texture, 2.0, i + 11));
+  }
+  FrontEndOptions options;
+  options.stitch.min_confidence = 0.3;
+  auto fe = FrontEnd::Create(*rig_, options, CreateClassicalSegmenter({}));
+  ASSERT_TRUE(fe.ok()) << fe.status();
+  const auto edges = TrueEdges(ParkingStripes());
+  BodyAttitude attitude;
+  attitude.pitch_rad = pitch;
+  attitude.roll_rad = roll;
+  auto with = fe->Process(images, 1, attitude);
+  auto level = fe->Process(images, 2, BodyAttitude());
+  BodyAttitude flipped;
+  flipped.pitch_rad = -pitch;
+  flipped.roll_rad = -roll;
+  auto wrong = fe->Process(images, 3, flipped);
+  ASSERT_TRUE(with.ok() && level.ok() && wrong.ok());
+  EXPECT_EQ(fe->last_attitude().pitch_rad, -pitch);
+  const double p_with = Precision(*with, edges, 0.03), p_level = Precision(*level, edges, 0.03);
+  const double p_wrong = Precision(*wrong, edges, 0.03);
+  const double d_with = MeanEdgeDistance(*with, edges), d_level = MeanEdgeDistance(*level, edges);
+  const double d_wrong = MeanEdgeDistance(*wrong, edges);
+  std::printf("precision with attitude %.3f, level %.3f, flipped %.3f; mean distance %.4f, %.4f, %.4f m\n",
+              p_with, p_level, p_wrong, d_with, d_level, d_wrong);
+  EXPECT_GT(p_with, 0.95);
+  EXPECT_LT(p_level, p_with - 0.1);
+  EXPECT_LT(p_wrong, p_level);
+  EXPECT_LT(d_with, 0.5 * d_level);
+  // Without IMU samples Process() keeps the level body.
+  auto plain = fe->Process(images, 4);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_TRUE(fe->last_attitude().IsLevel());
+  EXPECT_EQ(plain->lines.size(), level->lines.size());
 }
 
 TEST_F(FrontEndTest, RejectsWrongImageCountAndSize) {

@@ -10,6 +10,8 @@
 namespace lessmap {
 namespace {
 
+// state.range(0) != 0: a tilted body (0.3 deg pitch, -0.2 deg roll), so the remap tables are
+// rebuilt from the per-cell attitude Jacobians every frame (the cost of attitude compensation).
 void BM_FrontEndProcess(benchmark::State& state) {
   cv::setNumThreads(1);
   const Rig rig = testing::MakeTestRig();
@@ -23,8 +25,13 @@ void BM_FrontEndProcess(benchmark::State& state) {
     return;
   }
   size_t points = 0, lines = 0;
+  BodyAttitude attitude;
+  if (state.range(0) != 0) {
+    attitude.pitch_rad = 0.3 * M_PI / 180;
+    attitude.roll_rad = -0.2 * M_PI / 180;
+  }
   for (auto _ : state) {
-    auto f = fe->Process(images, 0);
+    auto f = fe->Process(images, 0, attitude);
     benchmark::DoNotOptimize(f);
     points = f->points.size();
     lines = f->lines.size();
@@ -32,7 +39,7 @@ void BM_FrontEndProcess(benchmark::State& state) {
   state.counters["points"] = static_cast<double>(points);
   state.counters["lines"] = static_cast<double>(lines);
 }
-BENCHMARK(BM_FrontEndProcess)->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_FrontEndProcess)->Arg(0)->Arg(1)->ArgName("tilted")->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 }  // namespace
 }  // namespace lessmap

@@ -123,6 +123,7 @@ int Main(int argc, char** argv) {
   SE2 last_pose;
   bool have_last = false;
   size_t frames = 0, raw_points = 0;
+  size_t imu_i = 0, wheel_i = 0;
   for (size_t i = 0; i < ds->num_frames(); i += frame_step) {
     const int64_t t = ds->frame_timestamps()[i];
     auto pose = PoseAt(poses, t);
@@ -133,6 +134,10 @@ int Main(int argc, char** argv) {
       if (!img.ok()) return fail(img.status());
       images.push_back(std::move(*img));
     }
+    // The front end's body attitude from the IMU and wheels up to the frame.
+    for (; imu_i < ds->imu().size() && ds->imu()[imu_i].timestamp_ns <= t; ++imu_i) fe->AddImu(ds->imu()[imu_i]);
+    for (; wheel_i < ds->wheel().size() && ds->wheel()[wheel_i].timestamp_ns <= t; ++wheel_i)
+      fe->AddWheel(ds->wheel()[wheel_i]);
     auto f = fe->Process(images, t);
     if (!f.ok()) return fail(f.status());
     if (map_dir.empty()) ours_mapper.AddFrame(*f, *pose);

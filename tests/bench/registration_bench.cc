@@ -114,6 +114,7 @@ absl::StatusOr<std::vector<FramePair>> DatasetPairs(const std::string& dir,
   FrameFeatures prev;
   SE2 prev_pose;
   bool have_prev = false;
+  size_t imu_i = 0, wheel_i = 0;
   for (size_t f = 0; f < ds->num_frames() && static_cast<int>(pairs.size()) < max_pairs;
        f += frame_step) {
     const int64_t t = ds->frame_timestamps()[f];
@@ -123,6 +124,10 @@ absl::StatusOr<std::vector<FramePair>> DatasetPairs(const std::string& dir,
       if (!img.ok()) return img.status();
       images.push_back(std::move(*img));
     }
+    // The front end's body attitude from the IMU and wheels up to the frame.
+    for (; imu_i < ds->imu().size() && ds->imu()[imu_i].timestamp_ns <= t; ++imu_i) fe->AddImu(ds->imu()[imu_i]);
+    for (; wheel_i < ds->wheel().size() && ds->wheel()[wheel_i].timestamp_ns <= t; ++wheel_i)
+      fe->AddWheel(ds->wheel()[wheel_i]);
     auto features = fe->Process(images, t);
     if (!features.ok()) return features.status();
     auto pose = TruthAt(*ds, t);

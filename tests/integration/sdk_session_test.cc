@@ -49,8 +49,13 @@ void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames) {
                                          Eigen::Matrix3d::Identity() * 1e-4, true,
                                          mapper.options().observed_cell_m));
   };
+  size_t imu = 0, wheel = 0;
   for (int i = 0; i < frames; ++i) {
     const sim::SimFrame f = v.RenderFrame(i);
+    // The body attitude from the IMU and wheels, as the session's front end has it.
+    for (; imu < v.imu().size() && v.imu()[imu].timestamp_ns <= f.timestamp_ns; ++imu) fe->AddImu(v.imu()[imu]);
+    for (; wheel < v.wheels().size() && v.wheels()[wheel].timestamp_ns <= f.timestamp_ns; ++wheel)
+      fe->AddWheel(v.wheels()[wheel]);
     auto features = fe->Process(f.images, f.timestamp_ns);
     ASSERT_TRUE(features.ok());
     const auto& mo = mapper.options();
