@@ -44,7 +44,7 @@ absl::Status RunMap(const MapArgs& a) {
   options.odometry.yaw_from_gyro = a.odometry_yaw == "gyro";
   options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro;
   MapBuilder builder(options);
-  SensorCursor sensors(*ds);
+  SensorCursor sensors(*ds), fe_sensors(*ds);
   const size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < n; ++i) {
@@ -52,6 +52,7 @@ absl::Status RunMap(const MapArgs& a) {
     sensors.FeedUntil(t, builder);
     auto images = LoadFrameImages(*ds, i);
     if (!images.ok()) return images.status();
+    fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
     auto features = fe->Process(*images, t);
     if (!features.ok()) return features.status();
     builder.AddFrame(*features);
