@@ -45,7 +45,7 @@ void Localizer::LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& c
     yaw_fixes_.push_back({t, fix.yaw(), odom.yaw(), var});
     return;
   }
-  const YawFix& ref = yaw_fixes_.front();
+  const YawFix ref = yaw_fixes_.front();
   const double dt = 1e-9 * static_cast<double>(t - ref.t);
   if (dt < options_.yaw_rate_baseline_s) return;
   yaw_fixes_.clear();
@@ -206,7 +206,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
     cov = Eigen::Matrix3d(r.information.inverse()) +
           Eigen::Matrix3d(Eigen::Vector3d(m.x() * m.x(), m.y() * m.y(), m.z() * m.z()).asDiagonal());
   }
-  State s{frame.timestamp_ns, odom.odom_from_body, *candidate_, true, *candidate_, cov};
+  State s{frame.timestamp_ns, odom.odom_from_body, *candidate_, true, *candidate_, cov, false, SE2(), 0.0};
   window_.push_back(s);
   last_odom_ = odom.odom_from_body;
   last_ns_ = frame.timestamp_ns;
@@ -228,8 +228,8 @@ void Localizer::SolveWindow() {
     if (s.has_fix) graph.AddPrior(static_cast<int>(i), s.fix, s.fix_covariance);
     if (i == 0) continue;
     const State& p = window_[i - 1];
-    const SE2 rel = OdometryMotion(p.odom_pose, p.timestamp_ns, s.odom_pose, s.timestamp_ns);
-    const double d = std::max(0.02, rel.translation().norm());
+    const SE2& rel = s.motion_from_prev;
+    const double d = std::max(0.02, s.path_from_prev_m);
     const double st = options_.odometry_sigma_per_m * d, sy = options_.odometry_yaw_sigma_per_m * d + 1e-4;
     graph.AddOdometry(static_cast<int>(i) - 1, static_cast<int>(i), rel,
                       Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
@@ -300,7 +300,13 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   }
   // The window holds the last `window_size` fixes plus the current state; invalid frames in
   // between are not kept (their motion is in the odometry factor of the next state).
-  if (!window_.empty() && !window_.back().has_fix) window_.pop_back();
+  s.motion_from_prev = rel;
+  s.path_from_prev_m = rel.translation().norm();
+  if (!window_.empty() && !window_.back().has_fix) {
+    s.motion_from_prev = window_.back().motion_from_prev * rel;
+    s.path_from_prev_m += window_.back().path_from_prev_m;
+    window_.pop_back();
+  }
   window_.push_back(s);
   int fixes = 0;
   for (const State& w : window_) fixes += w.has_fix;

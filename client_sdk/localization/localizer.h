@@ -116,6 +116,10 @@ class Localizer {
     SE2 fix;
     Eigen::Matrix3d fix_covariance;
     bool fixed = false;  // left the window: held constant
+    // The odometry's motion from the previous state (frame by frame, with the learned yaw
+    // rate: across a gap of invalid frames it is their composition) and the path length.
+    SE2 motion_from_prev;
+    double path_from_prev_m = 0.0;
   };
 
   absl::Status RefreshMap(const Eigen::Vector2d& center);

@@ -2,6 +2,7 @@
 // localized frames -> local mapper -> keyframes -> upload queue.
 #include "lessmap/session.h"
 
+#include <algorithm>
 #include <cmath>
 #include <mutex>
 
@@ -137,8 +138,10 @@ struct Session::Impl {
     for (size_t k = 0; k < held.size(); ++k) {
       Held& h = held[k];
       h.kf.frame_from_keyframe = graph.node(static_cast<int>(k) + 1);
-      // Pinned at both ends: the uncertainty left is largest in the middle of the stretch.
-      const double d = std::min(h.s_m, std::max(0.0, total - h.s_m));
+      // Pinned at both ends: a drift that grew steadily along the stretch (a heading error)
+      // is left largest in the middle, a quarter of the drift at the end (s (S - s) / S).
+      const double s_m = std::clamp(h.s_m, 0.0, total);
+      const double d = s_m * (total - s_m) / total;
       const double sd = lo.odometry_sigma_per_m * d + 0.02, sy = lo.odometry_yaw_sigma_per_m * d + 0.003;
       h.covariance = Eigen::Vector3d(sd * sd, sd * sd, sy * sy).asDiagonal();
       ++stats.keyframes_corrected;

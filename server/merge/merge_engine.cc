@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 
 #include "common/fusion/line_batch.h"
@@ -131,8 +132,16 @@ class MergeRun {
     const KeyframeRegistration reg = RegisterKeyframeToMap(kf, PublishedLinesNear(kf), o_);
     if (reg.applied) ++result_.stats.keyframes_registered;
     const SE2& world_from_kf = reg.world_from_keyframe;
+    // Registered to the map: its pose is the map's; otherwise its own covariance says.
+    const double sigma = reg.applied ? 0.0 : PositionSigma(kf.covariance);
+    const double scale = sigma > o_.vote_sigma_m ? std::max(o_.min_vote_scale, o_.vote_sigma_m / sigma) : 1.0;
+    if (sigma > o_.negative_max_sigma_m) {
+      ++result_.stats.keyframes_uncertain;
+    } else {
+      negative_evidence_.push_back(&kf);
+    }
     for (const KeyframeLine& kl : kf.lines) {
-      const double vote = std::min(kl.log_odds, o_.max_vote_log_odds);
+      const double vote = scale * std::min(kl.log_odds, o_.max_vote_log_odds);
       if (!(vote > 0.0) || kl.line.Length() < o_.min_line_length_m) continue;  // no evidence
       ++result_.stats.lines_in;
       MapLine u;
@@ -230,12 +239,33 @@ class MergeRun {
     }
   }
 
+  // The upload saw the place of `m`: enough of its length lies in the union of the
+  // keyframes' observed areas (a long lane line is seen piece by piece along the drive).
   bool ObservedByUpload(const MapLine& m) const {
-    for (const MapKeyframe& kf : req_.keyframes) {
-      if (kf.observed.empty()) continue;
-      if (kf.observed.FractionObserved(m.p0, m.p1) >= o_.min_observed_fraction) return true;
+    constexpr double kStepM = 0.25;
+    const double len = (m.p1 - m.p0).norm();
+    const int n = std::max(1, static_cast<int>(std::ceil(len / kStepM)));
+    int seen = 0;
+    for (int i = 0; i <= n; ++i) {
+      const Eigen::Vector2d p = m.p0 + (m.p1 - m.p0) * (static_cast<double>(i) / n);
+      for (const MapKeyframe* kf : negative_evidence_) {
+        if (!kf->observed.empty() && kf->observed.Observed(p)) {
+          ++seen;
+          break;
+        }
+      }
     }
-    return false;
+    return seen >= o_.min_observed_fraction * (n + 1);
+  }
+  // Largest position standard deviation of a keyframe covariance (x, y, yaw); a covariance
+  // that is not finite counts as unknown (infinite).
+  static double PositionSigma(const Eigen::Matrix3d& cov) {
+    if (!cov.allFinite()) return std::numeric_limits<double>::infinity();
+    const Eigen::Matrix2d p = cov.topLeftCorner<2, 2>();
+    const double tr = 0.5 * (p(0, 0) + p(1, 1));
+    const double det = p(0, 0) * p(1, 1) - p(0, 1) * p(1, 0);
+    const double max_eig = tr + std::sqrt(std::max(0.0, tr * tr - det));
+    return std::sqrt(std::max(0.0, max_eig));
   }
 
   // Step 6 and the output: publish, quantize as the codec stores, stamp versions.
@@ -262,6 +292,7 @@ class MergeRun {
   std::map<TileKey, WorkTile> tiles_;
   std::map<uint64_t, double> applied_votes_;  // this upload's vote per line id
   std::set<uint64_t> seen_;                   // lines matched or created by this upload
+  std::vector<const MapKeyframe*> negative_evidence_;  // keyframes certain enough for it
   mutable std::set<TileKey> visited_;
   MergeResult result_;
 };

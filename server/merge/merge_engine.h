@@ -8,6 +8,8 @@
 //   5. negative evidence: map lines inside the observed-area mask that nothing matched lose
 //      votes and are removed below a threshold; lines outside the mask (under parked cars)
 //      keep their confidence,
+//   (a keyframe whose pose is uncertain by its covariance and could not be registered votes
+//   less and is no negative evidence),
 //   6. tentative lines whose log-odds pass the publish threshold are published.
 // Deterministic: the same uploads in the same order give the same map.
 // Thread safety: MergeEngine is immutable; Merge() may run concurrently on different sites.
@@ -41,6 +43,14 @@ struct MergeOptions {
   double remove_log_odds = 0.0;    // removed when below
   double min_observed_fraction = 0.8;  // of a line's length inside the observed mask
   double min_line_length_m = 0.05;
+  // Keyframe pose uncertainty (its covariance; a vehicle that mapped through an unmapped
+  // stretch on odometry uploads a large one): a keyframe the server did not register to the
+  // map whose position sigma exceeds `vote_sigma_m` votes scaled by vote_sigma_m / sigma
+  // (not below `min_vote_scale`), and above `negative_max_sigma_m` it is no negative
+  // evidence (its observed area may be somewhere else).
+  double vote_sigma_m = 0.3;
+  double min_vote_scale = 0.25;
+  double negative_max_sigma_m = 0.3;
 
   // Registration of keyframes to the map before association (section 6).
   bool register_keyframes = true;
@@ -54,6 +64,7 @@ struct MergeOptions {
 struct MergeStats {
   int keyframes = 0;
   int keyframes_registered = 0;
+  int keyframes_uncertain = 0;  // votes scaled down, no negative evidence
   int lines_in = 0;
   int matched = 0;
   int added = 0;

@@ -176,6 +176,34 @@ TEST(MergeEngineTest, DeletedMarkingGoneWithinThreePassesOthersStay) {
   for (const LineFeature& l : w.lines) EXPECT_FALSE(site.Near(l).empty());
 }
 
+TEST(MergeEngineTest, LongLineSeenPieceByPieceIsRemovedWithinThreePasses) {
+  // The aisle line (21 m) is longer than any one keyframe's view: each keyframe of an upload
+  // sees a third of the lot; together they see all of it.
+  World w = MakeWorld();
+  std::mt19937 rng(9);
+  Site site;
+  for (int pass = 0; pass < 4; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const LineFeature aisle = w.lines.back();
+  ASSERT_FALSE(site.Near(aisle).empty());
+  w.lines.pop_back();  // repainted away
+  auto third = [&](double x0, double x1) {
+    MapKeyframe kf = Observe(w, SE2(4, 2, 0.0), &rng);
+    for (int r = 0; r < kf.observed.height; ++r)
+      for (int c = 0; c < kf.observed.width; ++c) {
+        const double x = kf.observed.origin.x() + 0.5 * (c + 0.5);
+        if (x < x0 || x > x1) kf.observed.Set(c, r, false);
+      }
+    return kf;
+  };
+  int passes = 0;
+  while (!site.Near(aisle).empty() && passes < 10) {
+    site.Upload({third(0, 9), third(8, 17), third(16, 24)});
+    ++passes;
+  }
+  EXPECT_LE(passes, 3);
+  for (const LineFeature& l : w.lines) EXPECT_FALSE(site.Near(l).empty());
+}
+
 TEST(MergeEngineTest, LinesUnderParkedCarsKeepConfidence) {
   World w = MakeWorld();
   std::mt19937 rng(4);
@@ -221,6 +249,42 @@ TEST(MergeEngineTest, StrayLowConfidenceIsIgnoredAndOnePassCannotPublish) {
   for (auto& l : strong.lines) l.log_odds = 100.0;  // one vehicle cannot outvote the fleet
   site.Upload({strong, strong});
   for (const MapLine& m : site.All()) EXPECT_TRUE(m.tentative);
+}
+
+TEST(MergeEngineTest, UncertainKeyframesVoteLessAndAreNoNegativeEvidence) {
+  // Keyframes mapped on odometry through an unmapped stretch (1 m position sigma) that the
+  // server cannot register (registration off here): two uploads do not publish what two
+  // certain ones would, and they do not remove a confirmed line they did not see.
+  World w = MakeWorld();
+  std::mt19937 rng(8);
+  MergeOptions o;
+  o.register_keyframes = false;
+  auto uncertain = [&](const World& world) {
+    MapKeyframe kf = Observe(world, SE2(4, 2, 0.0), &rng);
+    kf.covariance = Eigen::Vector3d(1.0, 1.0, 1e-3).asDiagonal();
+    return kf;
+  };
+  Site a;
+  a.engine = MergeEngine(o);
+  a.Upload({uncertain(w)});
+  const MergeResult ra = a.Upload({uncertain(w)});
+  EXPECT_EQ(ra.stats.keyframes_uncertain, 1);
+  for (const MapLine& m : a.All()) EXPECT_TRUE(m.tentative);
+  Site b;
+  b.engine = MergeEngine(o);
+  b.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  b.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  for (const MapLine& m : b.All()) EXPECT_FALSE(m.tentative);
+
+  // The confirmed map, then the edge repainted away: uncertain passes keep it, certain ones
+  // remove it within three.
+  for (int pass = 0; pass < 2; ++pass) b.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const LineFeature removed = w.lines[4];
+  w.lines.erase(w.lines.begin() + 4);
+  for (int pass = 0; pass < 4; ++pass) b.Upload({uncertain(w)});
+  EXPECT_FALSE(b.Near(removed).empty());
+  for (int pass = 0; pass < 3; ++pass) b.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  EXPECT_TRUE(b.Near(removed).empty());
 }
 
 TEST(MergeEngineTest, DriftingKeyframeIsRegisteredToTheMap) {

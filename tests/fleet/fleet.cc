@@ -5,6 +5,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -325,6 +326,7 @@ class FleetRunner {
   absl::StatusOr<Rig> VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v);
   absl::StatusOr<std::vector<MapLine>> MapLines();
   void Score(const std::vector<DriveOutput>& drives, RoundReport* round);
+  void SplitErrors();
   absl::Status RenderPng(const RoundReport& round, const std::vector<DriveOutput>& drives,
                          const std::vector<MapLine>& lines);
 
@@ -570,6 +572,41 @@ void FleetRunner::Score(const std::vector<DriveOutput>& drives, RoundReport* rou
   }
 }
 
+void FleetRunner::SplitErrors() {
+  constexpr double kCellM = 4.0;
+  std::map<std::pair<int, int>, std::vector<Eigen::Vector2d>> cells;
+  for (size_t r = 0; r < drives_.size(); ++r) {
+    if (report_.rounds[r].repainted) continue;
+    for (const DriveOutput& d : drives_[r]) {
+      if (d.report.first_visit) continue;
+      for (const FrameRecord& f : d.frames) {
+        if (f.status != sdk::PoseStatus::kLocalized) continue;
+        const Eigen::Vector2d p = f.truth.translation();
+        cells[{static_cast<int>(std::floor(p.x() / kCellM)), static_cast<int>(std::floor(p.y() / kCellM))}].push_back(
+            (report_.world_from_map * f.estimate).translation() - p);
+      }
+    }
+  }
+  ErrorSplit& s = report_.split;
+  double total = 0, shared = 0, residual = 0;
+  for (const auto& [key, errors] : cells) {
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const auto& e : errors) mean += e;
+    mean /= static_cast<double>(errors.size());
+    for (const auto& e : errors) {
+      total += e.squaredNorm();
+      shared += mean.squaredNorm();
+      residual += (e - mean).squaredNorm();
+    }
+    s.frames += static_cast<int>(errors.size());
+    ++s.cells;
+  }
+  if (s.frames == 0) return;
+  s.total_rmse_m = std::sqrt(total / s.frames);
+  s.shared_rmse_m = std::sqrt(shared / s.frames);
+  s.residual_rmse_m = std::sqrt(residual / s.frames);
+}
+
 absl::Status FleetRunner::RenderPng(const RoundReport& round, const std::vector<DriveOutput>& drives,
                                     const std::vector<MapLine>& lines) {
   if (o_.png.empty()) return absl::OkStatus();
@@ -672,6 +709,14 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
         if (!on_old) continue;
         for (const auto& k : repaint_.after) on_new = on_new || DistanceToMarking(k, m) < kOnPaintM + 0.1;
         round.stale_lines += !on_new;
+        if (!on_new && std::getenv("LESSMAP_FLEET_STALE")) {
+          double d_new = 1e9;
+          for (const auto& k : repaint_.added) d_new = std::min(d_new, DistanceToMarking(k, m));
+          Progress(absl::StrFormat("stale line %llu at (%.2f, %.2f) len %.2f log-odds %.2f obs %d v%lld-%lld, %.2f m from new paint",
+                                   static_cast<unsigned long long>(l.id), m.x(), m.y(), l.Length(), l.log_odds,
+                                   l.observations, static_cast<long long>(l.first_version),
+                                   static_cast<long long>(l.last_version), d_new));
+        }
       }
       for (const auto& k : repaint_.added) {
         bool seen = false;
@@ -711,6 +756,7 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
     break;
   }
   for (size_t r = 0; r < drives_.size(); ++r) Score(drives_[r], &report_.rounds[r]);
+  SplitErrors();
   return report_;
 }
 
@@ -816,6 +862,12 @@ std::string FormatReport(const FleetReport& rep, const FleetOptions& o) {
   absl::StrAppendFormat(&s, "  first-visit mapping trajectory (aligned): %s\n", first_visit.Str());
   absl::StrAppendFormat(&s, "  localization vs the fleet's merged map (rounds before the repaint): %s (target <= 8 cm)\n",
                         before_repaint.Str());
+  if (rep.split.frames > 0) {
+    absl::StrAppendFormat(&s, "    of which shared by every drive at a place (the map's own distortion, 4 m cells): RMSE %.1f cm; "
+                              "per drive (localization, calibration): RMSE %.1f cm; %d frames in %d cells\n",
+                          100 * rep.split.shared_rmse_m, 100 * rep.split.residual_rmse_m, rep.split.frames,
+                          rep.split.cells);
+  }
   // Map update in the changed regions: the first repainted round vs the last.
   const RoundReport* first_rp = nullptr;
   const RoundReport* last_rp = nullptr;

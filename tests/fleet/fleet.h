@@ -111,10 +111,22 @@ struct RoundReport {
   std::string png;
 };
 
+// Where the error against the fleet's merged map comes from (LOCALIZED frames of the rounds
+// before the repaint, map frame aligned): the part every drive shares at a place (the mean
+// error vector of the 4 m cell of ground, over all drives there: the map's own distortion)
+// and what is left per drive (localization noise, a vehicle's calibration).
+struct ErrorSplit {
+  int frames = 0, cells = 0;
+  double total_rmse_m = 0.0;
+  double shared_rmse_m = 0.0;    // of the cells' mean error vectors, per frame
+  double residual_rmse_m = 0.0;  // of frame error minus its cell's mean
+};
+
 struct FleetReport {
   SE2 world_from_map;  // the one alignment, applied to every estimate before scoring
   bool aligned = false;
   std::vector<RoundReport> rounds;
+  ErrorSplit split;
 };
 
 // Checks the options (InvalidArgument naming the bad one), creates the site when missing,

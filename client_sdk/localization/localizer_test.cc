@@ -1,0 +1,219 @@
+// The localizer through a stretch the map lacks: a straight drive over a row of slot lines
+// whose map has a 40 m hole; the gyro has a bias the odometry never saw at a standstill.
+// Before the hole the localizer learns the odometry's yaw-rate error from its fixes, so the
+// heading carried through the hole stays close; the status says ODOMETRY_ONLY, then LOST,
+// honestly; past the hole it localizes again (by registration, or by the relocalization
+// search when the carried pose is too far off for it).
+#include "client_sdk/localization/localizer.h"
+
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+namespace lessmap {
+namespace {
+
+// Paint edges of one lot row: slot stripes (0.1 m wide, 2.5 m long) at irregular spacing
+// north of the lane and a lane line south of it, from x = 0 to 130.
+std::vector<LineFeature> WorldEdges() {
+  std::vector<LineFeature> out;
+  auto edge = [&](Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) {
+    LineFeature l;
+    l.p0 = a;
+    l.p1 = b;
+    l.normal = n;
+    l.confidence = 1.f;
+    out.push_back(l);
+  };
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> pitch(2.2, 3.2);
+  for (double x = 1.0; x < 130.0; x += pitch(rng)) {
+    edge({x - 0.05, 3.0}, {x - 0.05, 5.5}, {-1, 0});
+    edge({x + 0.05, 3.0}, {x + 0.05, 5.5}, {1, 0});
+    edge({x - 0.05, 3.0}, {x + 0.05, 3.0}, {0, -1});
+  }
+  for (double x = 0.0; x < 130.0; x += 6.0) {  // dashed lane line
+    edge({x, -3.05}, {x + 3.0, -3.05}, {0, -1});
+    edge({x, -2.95}, {x + 3.0, -2.95}, {0, 1});
+  }
+  return out;
+}
+
+class LinesMapSource : public MapSource {
+ public:
+  explicit LinesMapSource(std::vector<MapLine> lines) : lines_(std::move(lines)) {}
+  absl::StatusOr<MapView> Query(const Eigen::Vector2d& c, double r) override {
+    MapView v;
+    for (const MapLine& l : lines_)
+      if ((l.Midpoint() - c).cwiseAbs().maxCoeff() <= r) v.lines.push_back(l);
+    v.signature = v.lines.size();
+    return v;
+  }
+  std::string Describe() const override { return "lines"; }
+
+ private:
+  std::vector<MapLine> lines_;
+};
+
+// The map: every edge except those in the hole x in [35, 75].
+std::vector<MapLine> MapWithHole(const std::vector<LineFeature>& world) {
+  std::vector<MapLine> out;
+  uint64_t id = 1;
+  for (const LineFeature& e : world) {
+    const double x = e.Midpoint().x();
+    if (x > 35.0 && x < 75.0) continue;
+    MapLine m;
+    m.id = id++;
+    m.p0 = e.p0;
+    m.p1 = e.p1;
+    m.normal = e.normal;
+    m.log_odds = 6.0;
+    m.tentative = false;
+    out.push_back(m);
+  }
+  return out;
+}
+
+// What the vehicle at `pose` sees: edges within 7 m, sampled every 5 cm, in the body frame.
+FrameFeatures View(const std::vector<LineFeature>& world, const SE2& pose, int64_t t) {
+  FrameFeatures f;
+  f.timestamp_ns = t;
+  const SE2 inv = pose.inverse();
+  for (const LineFeature& e : world) {
+    if ((e.Midpoint() - pose.translation()).norm() > 7.0) continue;
+    LineFeature b = e;
+    b.p0 = inv * e.p0;
+    b.p1 = inv * e.p1;
+    b.normal = inv.Rotate(e.normal);
+    const int id = static_cast<int>(f.lines.size());
+    const int n = std::max(2, static_cast<int>(b.Length() / 0.05));
+    for (int k = 0; k <= n; ++k) {
+      ContourPoint p;
+      p.position = b.p0 + (b.p1 - b.p0) * (static_cast<double>(k) / n);
+      p.normal = b.normal;
+      p.line_id = id;
+      p.confidence = 1.f;
+      f.points.push_back(p);
+    }
+    b.point_count = n + 1;
+    f.lines.push_back(b);
+  }
+  return f;
+}
+
+struct DriveResult {
+  std::vector<LocalizationResult> frames;
+  std::vector<SE2> truth;
+  double yaw_rate = 0.0;  // learned, at the end
+};
+
+// 3 m/s along y = 0 from x = 2 to 120; frames at 10 Hz, IMU 100 Hz (gyro z = bias), wheels 50 Hz.
+DriveResult Drive(const LocalizerOptions& options, double gyro_bias) {
+  static std::vector<LineFeature> world = WorldEdges();
+  LinesMapSource map(MapWithHole(world));
+  Localizer loc(&map, options);
+  loc.SetInitialHint(SE2(2.3, 0.2, 0.02));  // a little off
+  DriveResult out;
+  const double v = 3.0;
+  const int64_t frame_ns = 100'000'000;
+  int64_t imu_t = 0, wheel_t = 0;
+  for (int i = 0; i * 0.1 * v < 118.0; ++i) {
+    const int64_t t = static_cast<int64_t>(i) * frame_ns;
+    for (; imu_t <= t; imu_t += 10'000'000) {
+      ImuSample s;
+      s.timestamp_ns = imu_t;
+      s.gyro_radps = Eigen::Vector3d(0, 0, gyro_bias);
+      s.accel_mps2 = Eigen::Vector3d(0, 0, 9.80665);
+      loc.AddImu(s);
+    }
+    for (; wheel_t <= t; wheel_t += 20'000'000) {
+      WheelSample s;
+      s.timestamp_ns = wheel_t;
+      s.speed_mps = {v, v, v, v};
+      loc.AddWheel(s);
+    }
+    const SE2 truth(2.0 + v * 0.1 * i, 0.0, 0.0);
+    auto r = loc.ProcessFrame(View(world, truth, t));
+    EXPECT_TRUE(r.ok()) << r.status();
+    if (!r.ok()) break;
+    out.frames.push_back(*r);
+
+    out.truth.push_back(truth);
+  }
+  out.yaw_rate = loc.yaw_rate_correction();
+  return out;
+}
+
+double YawError(const LocalizationResult& r, const SE2& truth) {
+  return std::abs(SE2(0, 0, r.world_from_body.yaw() - truth.yaw()).yaw());
+}
+
+TEST(Localizer, CarriesTheHeadingThroughAnUnmappedStretchAndLocalizesAgain) {
+  const DriveResult d = Drive(LocalizerOptions{}, 0.004);
+  const double yaw_rate = d.yaw_rate;
+  int localized_before = 0, odometry_only = 0, lost = 0, localized_after = 0;
+  double max_before = 0, max_after = 0, yaw_at_end_of_hole = 0;
+  double first_fix_after_m = 1e9;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const LocalizationResult& r = d.frames[i];
+    const double x = d.truth[i].x();
+    const double e = (r.world_from_body.translation() - d.truth[i].translation()).norm();
+    if (x > 8 && x < 30) {
+      EXPECT_EQ(r.status, LocalizationStatus::kLocalized) << "x " << x;
+      localized_before += r.status == LocalizationStatus::kLocalized;
+      max_before = std::max(max_before, e);
+    }
+    if (x > 42 && x < 68) {  // the frames see no map (7 m view)
+      EXPECT_NE(r.status, LocalizationStatus::kLocalized) << "x " << x;
+      odometry_only += r.status == LocalizationStatus::kOdometryOnly;
+      lost += r.status == LocalizationStatus::kLost;
+    }
+    if (x < 68) yaw_at_end_of_hole = YawError(r, d.truth[i]);
+    if (x > 68 && r.status == LocalizationStatus::kLocalized) {
+      first_fix_after_m = std::min(first_fix_after_m, x - 68.0);
+      if (x > 85) {
+        ++localized_after;
+        max_after = std::max(max_after, e);
+      }
+    }
+  }
+  EXPECT_GT(localized_before, 60);
+  EXPECT_LT(max_before, 0.05);
+  EXPECT_GT(odometry_only, 0);
+  EXPECT_GT(lost, 0) << "more than lost_after_m without a fix is LOST";
+  // 0.004 rad/s unlearned over the hole's ~15 s would be ~3.4 deg.
+  EXPECT_LT(yaw_at_end_of_hole, 0.5 * M_PI / 180) << "heading through the hole";
+  EXPECT_LT(first_fix_after_m, 10.0);
+  EXPECT_NEAR(yaw_rate, 0.004, 0.0005) << "the odometry's yaw-rate error learned";
+  EXPECT_GT(localized_after, 80);
+  EXPECT_LT(max_after, 0.05);
+}
+
+TEST(Localizer, RelocalizesWhenTheCarriedPoseIsBeyondTheRegistrationGates) {
+  // No yaw-rate learning: the carried pose leaves the hole about 1 m and 3 deg off, beyond
+  // the 0.8 m the registration may correct; the search has to find the vehicle again.
+  LocalizerOptions o;
+  o.yaw_rate_from_fixes = false;
+  const DriveResult d = Drive(o, 0.006);
+  double worst_in_hole = 0, max_after = 0;
+  int localized_after = 0, relocalized = 0;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const LocalizationResult& r = d.frames[i];
+    const double x = d.truth[i].x();
+    const double e = (r.world_from_body.translation() - d.truth[i].translation()).norm();
+    if (x < 80) worst_in_hole = std::max(worst_in_hole, e);
+    relocalized += r.relocalized;
+    if (x > 95 && r.status == LocalizationStatus::kLocalized) {
+      ++localized_after;
+      max_after = std::max(max_after, e);
+    }
+  }
+  EXPECT_GT(worst_in_hole, 0.8) << "the drift this test needs";
+  EXPECT_GE(relocalized, 1);
+  EXPECT_GT(localized_after, 60);
+  EXPECT_LT(max_after, 0.05);
+}
+
+}  // namespace
+}  // namespace lessmap
