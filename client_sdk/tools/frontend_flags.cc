@@ -25,6 +25,8 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
   cmd->add_flag("--imu-attitude,!--no-imu-attitude", flags->imu_attitude,
                 "project to the ground with the body pitch/roll estimated from the IMU and "
                 "wheels (default on)");
+  cmd->add_flag("--calib-imu-attitude,!--no-calib-imu-attitude", flags->calib_imu_attitude,
+                "the same in the self-calibration's front end (default off)");
 }
 
 namespace {
@@ -63,7 +65,7 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
   for (size_t i : selected) {
     auto images = LoadFrameImages(dataset, i);
     if (!images.ok()) return images.status();
-    sensors.FeedUntil(dataset.frame_timestamps()[i], *fe);
+    if (flags.calib_imu_attitude) sensors.FeedUntil(dataset.frame_timestamps()[i], *fe);
     auto features = fe->Process(*images, dataset.frame_timestamps()[i]);
     if (!features.ok()) return features.status();
     frames.push_back(MakeCalibrationFrame(*features, fe->stitcher(), &fe->last_bev_label()));

@@ -25,6 +25,11 @@ struct FrontEndFlags {
   // Body pitch/roll from the data set's IMU and wheels in the projection to the ground
   // (FrontEnd::AddImu / AddWheel); off: the nominal level body.
   bool imu_attitude = true;
+  // The same inside the self-calibration's front end. Off by default: the calibration frames
+  // are the first driving frames, where the estimator's absolute level is still settling
+  // (its accelerometer-bias ambiguity), and that offset would enter the refined rig's common
+  // rotation, which the self-calibration cannot observe (tests/bench/RESULTS.md, front end).
+  bool calib_imu_attitude = false;
 };
 
 // Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate,

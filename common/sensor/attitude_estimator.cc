@@ -116,8 +116,6 @@ void AttitudeEstimator::Step(const ImuSample& s, double dt) {
   const double a_lat = pitch_(3) * yaw_rate_;
   const double lp = std::min(1.0, dt / 0.2);
   accel_long_lp_ += lp * (a_long - accel_long_lp_);
-  // With wheels, the equilibrium follows their acceleration (free of the accelerometer bias).
-  const double a_equilibrium = have_wheel_ ? accel_wheel_lp_ : accel_long_lp_;
   accel_lat_lp_ += lp * (a_lat - accel_lat_lp_);
 
   // Pitch: [pitch, rate, gyro y bias, forward speed, accel x bias / g, k_p].
@@ -127,7 +125,7 @@ void AttitudeEstimator::Step(const ImuSample& s, double dt) {
     a(0, 1) = 1.0;
     a(1, 0) = -wn * wn;
     a(1, 1) = -2 * zeta * wn;
-    a(1, 5) = wn * wn * a_equilibrium;
+    a(1, 5) = wn * wn * accel_long_lp_;
     a(3, 0) = g;
     a(3, 4) = -g;
     Propagate<6>(a, dt, &pitch_, &pitch_p_);
@@ -188,15 +186,6 @@ void AttitudeEstimator::FilterWheel(const WheelSample& s) {
                              w[2] + h * yaw_rate_, w[3] - h * yaw_rate_};
   std::sort(v.begin(), v.end());
   wheel_speed_ = still ? 0.0 : 0.5 * (v[1] + v[2]);
-  const double dtw = (s.timestamp_ns - prev_wheel_ns_) * 1e-9;
-  if (have_wheel_ && dtw > 0.0 && dtw < 0.2) {
-    const double prev = wheel_speed_lp_;
-    wheel_speed_lp_ += std::min(1.0, dtw / 0.1) * (wheel_speed_ - wheel_speed_lp_);
-    accel_wheel_lp_ += std::min(1.0, dtw / 0.15) * ((wheel_speed_lp_ - prev) / dtw - accel_wheel_lp_);
-  } else {
-    wheel_speed_lp_ = wheel_speed_;
-  }
-  prev_wheel_ns_ = s.timestamp_ns;
   have_wheel_ = true;
   if (!initialized_) return;
   if (s.timestamp_ns + 50'000'000 < last_imu_ns_) return;  // stale

@@ -129,10 +129,6 @@ class AttitudeEstimator {
   bool have_wheel_ = false, standstill_ = false;
   int64_t standstill_since_ns_ = 0;
   double wheel_speed_ = 0.0;
-  // Forward acceleration from the wheels alone (smoothed speed, differentiated, smoothed):
-  // drives the pitch equilibrium without the accelerometer's bias.
-  double wheel_speed_lp_ = 0.0, accel_wheel_lp_ = 0.0;
-  int64_t prev_wheel_ns_ = 0;
   std::deque<ImuSample> imu_queue_;
   std::deque<WheelSample> wheel_queue_;
 };
