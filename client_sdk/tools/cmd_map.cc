@@ -247,6 +247,9 @@ void RegisterMapCommand(CLI::App& app) {
                 "Loop search window grows with the route since the last accepted loop");
   cmd->add_option("--loop-submap-keyframes", args->builder.loop_submap_keyframes,
                   "Keyframes on either side of a loop candidate (and before the current one) in its submap");
+  cmd->add_option("--min-map-log-odds", args->builder.min_map_log_odds, "Global map: minimum log-odds of a line");
+  cmd->add_option("--min-map-observations", args->builder.min_map_observations,
+                  "Global map: minimum observations of a line");
   cmd->add_flag("--oracle-poses", args->oracle_poses,
                "Evaluation only: map from the ground-truth poses (no odometry, no loops): the map "
                "quality the front end and the line fusion allow");
