@@ -250,6 +250,12 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_option("--min-map-log-odds", args->builder.min_map_log_odds, "Global map: minimum log-odds of a line");
   cmd->add_option("--min-map-observations", args->builder.min_map_observations,
                   "Global map: minimum observations of a line");
+  cmd->add_option("--loop-max-correction-m", args->builder.loop_max_correction_m,
+                  "Largest position correction a loop may make (search radius cap)");
+  cmd->add_option("--loop-max-correction-rad", args->builder.loop_max_correction_rad,
+                  "Largest heading correction a loop may make (search yaw cap)");
+  cmd->add_option("--loop-search-yaw-per-m", args->builder.loop_search_yaw_per_m,
+                  "Loop search yaw window per metre of route between the keyframes");
   cmd->add_flag("--oracle-poses", args->oracle_poses,
                "Evaluation only: map from the ground-truth poses (no odometry, no loops): the map "
                "quality the front end and the line fusion allow");
