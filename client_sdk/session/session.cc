@@ -325,7 +325,7 @@ absl::Status Session::AddImu(int64_t t, const std::array<double, 3>& g, const st
   std::lock_guard<std::mutex> lock(impl_->mu);
   impl_->localizer->AddImu(s);
   if (impl_->first_visit) impl_->first_visit->AddImu(s);
-  impl_->front_end->AddImu(s);  // body pitch/roll for the projection to the ground
+  if (impl_->options.imu_attitude) impl_->front_end->AddImu(s);  // body pitch/roll for the projection
   return absl::OkStatus();
 }
 
@@ -338,7 +338,7 @@ absl::Status Session::AddWheel(int64_t t, const std::array<double, 4>& v) {
   std::lock_guard<std::mutex> lock(impl_->mu);
   impl_->localizer->AddWheel(s);
   if (impl_->first_visit) impl_->first_visit->AddWheel(s);
-  impl_->front_end->AddWheel(s);
+  if (impl_->options.imu_attitude) impl_->front_end->AddWheel(s);
   return absl::OkStatus();
 }
 

@@ -361,13 +361,10 @@ absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::
   for (int64_t i = 0; i < n; ++i) times.push_back(v.frame_time_ns(i));
   const ExtrinsicRefinementOptions options;
   std::vector<CalibrationFrame> frames;
-  size_t imu = 0, wheel = 0;
   for (size_t i : SelectCalibrationFrames(times, v.imu(), v.wheels(), options)) {
     const sim::SimFrame f = v.RenderFrame(static_cast<int64_t>(i));
-    // The front end's body attitude from the IMU and wheels up to the frame.
-    for (; imu < v.imu().size() && v.imu()[imu].timestamp_ns <= f.timestamp_ns; ++imu) fe.AddImu(v.imu()[imu]);
-    for (; wheel < v.wheels().size() && v.wheels()[wheel].timestamp_ns <= f.timestamp_ns; ++wheel)
-      fe.AddWheel(v.wheels()[wheel]);
+    // Level body, as `lessmap calib` by default: the attitude estimator's settling offset
+    // would enter the refined rig as a common rotation.
     ASSIGN_OR_RETURN(FrameFeatures features, fe.Process(f.images, f.timestamp_ns));
     frames.push_back(MakeCalibrationFrame(features, fe.stitcher(), &fe.last_bev_label()));
   }
