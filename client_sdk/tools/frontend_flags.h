@@ -9,6 +9,7 @@
 #include "client_sdk/calibration/extrinsic_refinement.h"
 #include "common/frontend/front_end.h"
 #include "common/io/dataset.h"
+#include "common/io/sensor_cursor.h"
 
 namespace lessmap::tools {
 
@@ -56,22 +57,7 @@ absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, siz
 // Ground-truth world_from_body at `timestamp_ns` (nearest recorded pose within 5 ms).
 absl::StatusOr<StampedPose> GroundTruthPose(const Dataset& dataset, int64_t timestamp_ns);
 
-// Replays a data set's IMU and wheel samples in time order: FeedUntil(t, sink) hands every
-// sample up to `t` to sink.AddImu / sink.AddWheel (a MapBuilder, a Localizer, ...).
-class SensorCursor {
- public:
-  explicit SensorCursor(const Dataset& dataset) : dataset_(dataset) {}
-  template <typename Sink>
-  void FeedUntil(int64_t t_ns, Sink& sink) {
-    const auto& imu = dataset_.imu();
-    const auto& wheel = dataset_.wheel();
-    while (imu_i_ < imu.size() && imu[imu_i_].timestamp_ns <= t_ns) sink.AddImu(imu[imu_i_++]);
-    while (wheel_i_ < wheel.size() && wheel[wheel_i_].timestamp_ns <= t_ns) sink.AddWheel(wheel[wheel_i_++]);
-  }
-
- private:
-  const Dataset& dataset_;
-  size_t imu_i_ = 0, wheel_i_ = 0;
-};
+// The data set's IMU and wheel replay (common/io/sensor_cursor.h).
+using ::lessmap::SensorCursor;
 
 }  // namespace lessmap::tools

@@ -29,6 +29,7 @@
 #include "common/eval/trajectory_metrics.h"
 #include "common/frontend/front_end.h"
 #include "common/io/dataset.h"
+#include "common/io/sensor_cursor.h"
 #include "common/map/map_file.h"
 #include "common/map/tile_codec.h"
 #include "tests/bench/grid_map_localizer.h"
@@ -80,7 +81,7 @@ absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segm
   if (!fe.ok()) return fe.status();
   Pass pass{dir, std::move(*ds), {}, {}, {}};
   const size_t n = max_frames > 0 ? std::min<size_t>(max_frames, pass.ds.num_frames()) : pass.ds.num_frames();
-  size_t imu_i = 0, wheel_i = 0;
+  SensorCursor sensors(pass.ds);
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = pass.ds.frame_timestamps()[i];
     auto gt = NearestGroundTruth(pass.ds, t);
@@ -92,9 +93,7 @@ absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segm
       images.push_back(std::move(*img));
     }
     // The front end's body attitude from the IMU and wheels up to the frame.
-    for (; imu_i < pass.ds.imu().size() && pass.ds.imu()[imu_i].timestamp_ns <= t; ++imu_i) fe->AddImu(pass.ds.imu()[imu_i]);
-    for (; wheel_i < pass.ds.wheel().size() && pass.ds.wheel()[wheel_i].timestamp_ns <= t; ++wheel_i)
-      fe->AddWheel(pass.ds.wheel()[wheel_i]);
+    sensors.FeedUntil(t, *fe);
     const auto t0 = Clock::now();
     auto f = fe->Process(images, t);
     if (!f.ok()) return f.status();

@@ -27,6 +27,7 @@
 #include "client_sdk/mapping/global_map.h"
 #include "common/frontend/front_end.h"
 #include "common/io/dataset.h"
+#include "common/io/sensor_cursor.h"
 #include "common/io/tum.h"
 #include "common/map/map_file.h"
 #include "common/map/tile_codec.h"
@@ -123,7 +124,7 @@ int Main(int argc, char** argv) {
   SE2 last_pose;
   bool have_last = false;
   size_t frames = 0, raw_points = 0;
-  size_t imu_i = 0, wheel_i = 0;
+  SensorCursor sensors(*ds);
   for (size_t i = 0; i < ds->num_frames(); i += frame_step) {
     const int64_t t = ds->frame_timestamps()[i];
     auto pose = PoseAt(poses, t);
@@ -135,9 +136,7 @@ int Main(int argc, char** argv) {
       images.push_back(std::move(*img));
     }
     // The front end's body attitude from the IMU and wheels up to the frame.
-    for (; imu_i < ds->imu().size() && ds->imu()[imu_i].timestamp_ns <= t; ++imu_i) fe->AddImu(ds->imu()[imu_i]);
-    for (; wheel_i < ds->wheel().size() && ds->wheel()[wheel_i].timestamp_ns <= t; ++wheel_i)
-      fe->AddWheel(ds->wheel()[wheel_i]);
+    sensors.FeedUntil(t, *fe);
     auto f = fe->Process(images, t);
     if (!f.ok()) return fail(f.status());
     if (map_dir.empty()) ours_mapper.AddFrame(*f, *pose);

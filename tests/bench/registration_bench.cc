@@ -23,6 +23,7 @@
 #include "absl/status/statusor.h"
 #include "common/frontend/front_end.h"
 #include "common/io/dataset.h"
+#include "common/io/sensor_cursor.h"
 #include "common/registration/point_to_line.h"
 #include "tests/bench/point_icp.h"
 #include "tests/bench/synthetic_frames.h"
@@ -114,7 +115,7 @@ absl::StatusOr<std::vector<FramePair>> DatasetPairs(const std::string& dir,
   FrameFeatures prev;
   SE2 prev_pose;
   bool have_prev = false;
-  size_t imu_i = 0, wheel_i = 0;
+  SensorCursor sensors(*ds);
   for (size_t f = 0; f < ds->num_frames() && static_cast<int>(pairs.size()) < max_pairs;
        f += frame_step) {
     const int64_t t = ds->frame_timestamps()[f];
@@ -125,9 +126,7 @@ absl::StatusOr<std::vector<FramePair>> DatasetPairs(const std::string& dir,
       images.push_back(std::move(*img));
     }
     // The front end's body attitude from the IMU and wheels up to the frame.
-    for (; imu_i < ds->imu().size() && ds->imu()[imu_i].timestamp_ns <= t; ++imu_i) fe->AddImu(ds->imu()[imu_i]);
-    for (; wheel_i < ds->wheel().size() && ds->wheel()[wheel_i].timestamp_ns <= t; ++wheel_i)
-      fe->AddWheel(ds->wheel()[wheel_i]);
+    sensors.FeedUntil(t, *fe);
     auto features = fe->Process(images, t);
     if (!features.ok()) return features.status();
     auto pose = TruthAt(*ds, t);
