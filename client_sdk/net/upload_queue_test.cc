@@ -161,9 +161,14 @@ TEST(UploadQueue, PendingUploadsSurviveRestartWithTheirIds) {
     ASSERT_TRUE(q.ok());
     for (uint64_t i = 1; i <= 4; ++i) ids.push_back(*(*q)->Enqueue(Batch(i)));
   }
-  auto q = UploadQueue::Open(Options(dir), server.Sender());
+  // Reopen with the sender held back: a started sender may deliver everything before the
+  // pending list is read.
+  auto reopened = Options(dir);
+  reopened.start_sender = false;
+  auto q = UploadQueue::Open(reopened, server.Sender());
   ASSERT_TRUE(q.ok());
   EXPECT_EQ((*q)->PendingIds(), ids);
+  (*q)->Start();
   ASSERT_TRUE((*q)->Flush(milliseconds(5000)));
   ASSERT_EQ(server.received.size(), 4u);
   for (size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(server.received[i].upload_id(), ids[i]);

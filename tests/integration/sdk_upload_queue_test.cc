@@ -72,9 +72,13 @@ TEST_F(SdkUploadQueueTest, ServerDownThenRestartEachUploadLandsOnce) {
   EXPECT_EQ(PendingFiles(), kUploads - 4);
 
   srv_.server->Start();
-  auto q = net::UploadQueue::Open(Options(), net::MakeServerSender(client_.get(), milliseconds(2000)));
+  // The sender is held back until the reloaded queue is counted, or it may already have sent.
+  auto reopened = Options();
+  reopened.start_sender = false;
+  auto q = net::UploadQueue::Open(reopened, net::MakeServerSender(client_.get(), milliseconds(2000)));
   ASSERT_TRUE(q.ok());
   EXPECT_EQ((*q)->pending(), static_cast<size_t>(kUploads - 4));
+  (*q)->Start();
   ASSERT_TRUE((*q)->Flush(milliseconds(30000)));
   EXPECT_EQ(PendingFiles(), 0);
 
