@@ -64,6 +64,8 @@ void MapBuilder::StartKeyframe(const OdometryResult& odom) {
     const double sigma = std::sqrt(std::max(pre.covariance(2, 2), 1e-8));
     graph_.AddYaw(from, to, pre.delta.yaw(), sigma);
   }
+  // The next gyro factor starts here: keep its samples however long the keyframe lasts.
+  if (options_.gyro_factor_whole_interval) odometry_.RetainSamplesFrom(kf.timestamp_ns);
   keyframes_.push_back(std::move(kf));
   ++stats_.keyframes;
 }
@@ -91,12 +93,31 @@ void MapBuilder::DetectLoops(int index) {
   std::sort(candidates.begin(), candidates.end());
   if (static_cast<int>(candidates.size()) > options_.loop_max_candidates)
     candidates.resize(options_.loop_max_candidates);
+  // Keyframes [first, last] around `center` as one submap in `center`'s frame.
+  auto submap = [this](int center, int first, int last) {
+    std::vector<LineFeature> lines;
+    const SE2 center_from_world = keyframes_[center].world_pose.inverse();
+    for (int k = std::max(0, first); k <= std::min<int>(last, keyframes_.size() - 1); ++k) {
+      const Keyframe& kf = keyframes_[k];
+      if (!kf.closed) continue;
+      const std::vector<LineFeature> moved = TransformLines(kf.fused, center_from_world * kf.world_pose);
+      lines.insert(lines.end(), moved.begin(), moved.end());
+    }
+    return lines;
+  };
+  const int reach = options_.loop_submap_keyframes;
+  const std::vector<LineFeature> source_lines = submap(index, index - reach, index);
+  const std::vector<ContourPoint> source_points =
+      PointsAlongLines(source_lines, options_.local_mapping.point_spacing_m);
   bool added = false;
   for (const auto& [dist, j] : candidates) {
     ++stats_.loop_candidates;
     const Keyframe& c = keyframes_[j];
-    const RegistrationTarget target = RegistrationTarget::FromLines(c.fused);
-    const OverlapIndex overlap_index(c.fused);
+    // The target's neighbours must not reach into the route the source covers.
+    const int last = std::min(j + reach, index - reach - 1);
+    const std::vector<LineFeature> target_lines = submap(j, j - reach, last);
+    const RegistrationTarget target = RegistrationTarget::FromLines(target_lines);
+    const OverlapIndex overlap_index(target_lines);
     const SE2 initial = c.world_pose.inverse() * cur.world_pose;
     LoopClosureRecord rec;
     rec.from_keyframe = j;
@@ -105,16 +126,21 @@ void MapBuilder::DetectLoops(int index) {
     rec.to_timestamp_ns = cur.timestamp_ns;
     // The drift since the candidate bounds how far off the initial guess can be: search a
     // window that grows with the route driven in between.
-    const double separation = cur.route_m - c.route_m;
+    double separation = cur.route_m - c.route_m;
+    if (options_.loop_window_from_last_loop && last_loop_to_ >= 0)
+      separation = std::min(separation, (cur.route_m - keyframes_[last_loop_to_].route_m) +
+                                            std::abs(c.route_m - keyframes_[last_loop_from_].route_m));
     AlignmentSearchOptions search = options_.loop_search;
     search.radius_m = std::min(options_.loop_max_correction_m,
                                options_.loop_search_radius_per_m * separation + search.step_m);
     search.yaw_range_rad = std::min(options_.loop_max_correction_rad,
                                     options_.loop_search_yaw_per_m * separation + search.yaw_step_rad);
     search.min_overlap = options_.loop_min_overlap;
-    const auto found = SearchAlignment(cur.data.points, cur.fused, target, overlap_index, initial, search,
+    const auto found = SearchAlignment(source_points, source_lines, target, overlap_index, initial, search,
                                        options_.loop_registration);
-    if (!found || found->registration.degenerate) {
+    if (!found || found->registration.degenerate ||
+        found->runner_up_overlap >= options_.loop_max_ambiguity * found->overlap ||
+        found->runner_up_score >= options_.loop_max_ambiguity * found->winner_score) {
       loops_.push_back(rec);
       continue;
     }
@@ -127,6 +153,8 @@ void MapBuilder::DetectLoops(int index) {
     cov += Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.002 * 0.002).asDiagonal();
     graph_.AddLoop(j, index, r.target_from_source, cov);
     ++stats_.loops_accepted;
+    last_loop_from_ = j;
+    last_loop_to_ = index;
     added = true;
     break;  // one loop per keyframe is enough to pull the graph
   }
@@ -137,6 +165,7 @@ void MapBuilder::UpdateWorldPoses() {
   std::vector<LoopReport> reports;
   if (!graph_.OptimizeRejectingOutliers(&reports)) return;
   stats_.loops_rejected_by_graph = 0;
+  for (auto& l : loops_) l.rejected_by_graph = false;  // the last solve's verdict
   for (const LoopReport& rep : reports) {
     if (!rep.rejected) continue;
     ++stats_.loops_rejected_by_graph;

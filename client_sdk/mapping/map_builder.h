@@ -42,6 +42,21 @@ struct MapBuilderOptions {
   double loop_search_yaw_per_m = 0.002;
   double loop_max_correction_m = 4.0;
   double loop_max_correction_rad = 0.3;
+  // Repeating scenes: a loop is refused when a different alignment (another slot of the row)
+  // overlaps nearly as well, runner-up >= this fraction of the winner's overlap.
+  double loop_max_ambiguity = 0.9;
+  // After an accepted loop the graph holds both ends: the next candidates' window grows with
+  // the route since that loop (on both sides), not with the whole separation.
+  bool loop_window_from_last_loop = false;
+  // Loop submaps: the candidate's target holds its neighbours within this many keyframes on
+  // either side, the source the current keyframe and as many before it (relative poses from
+  // the graph, locally accurate), so a slot row's ends and crossings disambiguate the match.
+  int loop_submap_keyframes = 3;
+  // Gyro factors over keyframes longer than the odometry's 2 s sample buffer integrate their
+  // whole interval (the odometry retains the samples since the last node). Off by default:
+  // see tests/bench/RESULTS.md (mapping, issue 4) for why the fleet's short first visit
+  // does not take it yet.
+  bool gyro_factor_whole_interval = false;
   AlignmentSearchOptions loop_search;
   RegistrationOptions loop_registration;  // defaults widened in the constructor
   // Pose graph.
@@ -51,7 +66,7 @@ struct MapBuilderOptions {
   double odometry_yaw_sigma_per_m = 0.002;
   // Global map: lines kept when their log-odds and observations pass these.
   double min_map_log_odds = 3.0;
-  int min_map_observations = 3;
+  int min_map_observations = 5;  // 3 -> 5: 10-15 % fewer tile bytes, precision +1 pt, recall -0.6 pt at most
   double min_map_line_length_m = 0.15;
 
   MapBuilderOptions();
@@ -130,6 +145,7 @@ class MapBuilder {
   std::vector<LoopClosureRecord> loops_;
   MapBuilderStats stats_;
   double route_m_ = 0.0;
+  int last_loop_from_ = -1, last_loop_to_ = -1;  // keyframes of the last accepted loop
   SE2 last_odom_;
   bool have_last_ = false;
 };

@@ -171,6 +171,10 @@ bool PoseGraph::Optimize(std::vector<LoopReport>* loops) {
 
 bool PoseGraph::OptimizeRejectingOutliers(std::vector<LoopReport>* loops) {
   std::vector<LoopReport> reports;
+  // Every loop is judged again on each solve: one rejected while the graph was still far off
+  // (an early solve, before later loops and factors arrived) gets its vote back.
+  for (Edge& e : edges_)
+    if (e.loop) e.active = true;
   const std::vector<std::array<double, 3>> initial = nodes_;
   if (!Optimize(&reports)) return false;
   bool any = false;

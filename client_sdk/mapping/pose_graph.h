@@ -53,7 +53,8 @@ class PoseGraph {
   // to be removed, and the map frame is defined by the first keyframe. With priors the
   // graph is anchored by them. Returns false if Ceres failed.
   bool Optimize(std::vector<LoopReport>* loops = nullptr);
-  // Removes loops reported rejected in the last Optimize and solves again.
+  // Solves with every loop, removes the loops that solve reports rejected and solves again
+  // from the same start. Loops removed by an earlier call take part again.
   bool OptimizeRejectingOutliers(std::vector<LoopReport>* loops = nullptr);
 
   size_t num_nodes() const { return nodes_.size(); }

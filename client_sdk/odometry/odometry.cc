@@ -23,7 +23,8 @@ PreintegratedMotion Odometry::Preintegrated(int64_t start_ns, int64_t end_ns) co
 
 void Odometry::DropOldSamples(int64_t before_ns) {
   // Keep a margin so preintegration of the last interval still has its bracketing samples.
-  const int64_t keep = before_ns - 2'000'000'000LL;
+  int64_t keep = before_ns - 2'000'000'000LL;
+  if (retain_from_ns_ != INT64_MAX) keep = std::min<int64_t>(keep, retain_from_ns_ - 500'000'000LL);
   auto drop = [keep](auto* v) {
     auto it = std::find_if(v->begin(), v->end(), [keep](const auto& s) { return s.timestamp_ns >= keep; });
     if (it != v->begin()) v->erase(v->begin(), it);

@@ -64,8 +64,12 @@ class Odometry {
   // Processes one frame (features in B). Call after the IMU/wheel samples up to its time.
   OdometryResult ProcessFrame(const FrameFeatures& frame);
 
-  // Preintegrated motion between two times with the current bias (for graph factors).
+  // Preintegrated motion between two times with the current bias (for graph factors). Covers
+  // only the samples still held: the last 2 s, and everything since RetainSamplesFrom().
   PreintegratedMotion Preintegrated(int64_t start_ns, int64_t end_ns) const;
+  // Holds the IMU and wheel samples from `t_ns` on (a graph's last node), however long ago,
+  // so a factor spanning a standstill still integrates its whole interval.
+  void RetainSamplesFrom(int64_t t_ns) { retain_from_ns_ = t_ns; }
   double gyro_bias() const { return bias_; }
 
  private:
@@ -83,6 +87,7 @@ class Odometry {
   RegistrationTarget ref_target_;
   double bias_ = 0.0;
   double bias_var_ = 0.0;
+  int64_t retain_from_ns_ = INT64_MAX;
 };
 
 }  // namespace lessmap

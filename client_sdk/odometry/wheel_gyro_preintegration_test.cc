@@ -1,5 +1,7 @@
 #include "client_sdk/odometry/wheel_gyro_preintegration.h"
 
+#include "client_sdk/odometry/odometry.h"
+
 #include <random>
 
 #include <gtest/gtest.h>
@@ -67,6 +69,39 @@ TEST(Preintegration, CovarianceMatchesMonteCarloSpread) {
   // 200 samples: the sample standard deviation is within ~15% of the truth at 95%.
   EXPECT_NEAR(std::sqrt(var), std::sqrt(cov(2, 2)), 0.15 * std::sqrt(cov(2, 2)));
   EXPECT_GT(cov(1, 1), 0.0);
+}
+
+}  // namespace
+}  // namespace lessmap
+
+namespace lessmap {
+namespace {
+
+// A graph factor spanning a long keyframe (a standstill, a slow turn) integrates its whole
+// interval: the odometry holds the samples from RetainSamplesFrom() on, beyond its own 2 s.
+TEST(Odometry, RetainedSamplesCoverAFactorLongerThanTheBuffer) {
+  std::vector<ImuSample> imu;
+  std::vector<WheelSample> wheel;
+  MakeCircle(0.0, 0.0, &imu, &wheel, 7);  // 5 s at 2 m/s: a 0.6 rad turn for 3 s, then straight
+  for (ImuSample& s : imu)
+    if (s.timestamp_ns >= 3'000'000'000LL) s.gyro_radps.z() = 0.0;
+  for (bool retain : {false, true}) {
+    Odometry odo;
+    if (retain) odo.RetainSamplesFrom(0);
+    size_t i = 0, w = 0;
+    for (int64_t t = 0; t <= 5'000'000'000LL; t += 100'000'000LL) {
+      for (; i < imu.size() && imu[i].timestamp_ns <= t; ++i) odo.AddImu(imu[i]);
+      for (; w < wheel.size() && wheel[w].timestamp_ns <= t; ++w) odo.AddWheel(wheel[w]);
+      FrameFeatures f;
+      f.timestamp_ns = t;
+      odo.ProcessFrame(f);
+    }
+    const double yaw = odo.Preintegrated(0, 5'000'000'000LL).delta.yaw();
+    if (retain)
+      EXPECT_NEAR(yaw, 0.6, 1e-3);
+    else
+      EXPECT_LT(yaw, 0.5);  // the turn's first seconds are gone
+  }
 }
 
 }  // namespace

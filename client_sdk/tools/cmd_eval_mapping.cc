@@ -56,6 +56,7 @@ struct MapEvalArgs {
   std::string map, world, traj, gt;
   double tolerance_m = 0.05;
   bool json = false;
+  bool histogram = false;
 };
 
 absl::Status RunEvalMap(const MapEvalArgs& a) {
@@ -100,6 +101,16 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
               r.reachable_edge_length_m);
   std::printf("precision %.2f%%  recall %.2f%%  rms %.4f m  (tolerance %.3f m)\n", 100 * r.precision,
               100 * r.recall, r.rms_m, a.tolerance_m);
+  if (a.histogram) {
+    std::printf("distance to nearest agreeing counterpart, %% of length (map samples | reachable edge samples):\n");
+    for (int b = 0; b < MapEvalResult::kHistogramBins; ++b)
+      std::printf("  %s%2d cm  %6.2f %% | %6.2f %%\n", b + 1 == MapEvalResult::kHistogramBins ? ">=" : "< ",
+                  b + 1 == MapEvalResult::kHistogramBins ? b : b + 1,
+                  100 * r.precision_histogram_m[b] / std::max(r.map_length_m, 1e-9),
+                  100 * r.recall_histogram_m[b] / std::max(r.reachable_edge_length_m, 1e-9));
+    std::printf("map length beyond tolerance but next to an edge of the opposite side: %.2f %%\n",
+                100 * r.wrong_side_m / std::max(r.map_length_m, 1e-9));
+  }
   return absl::OkStatus();
 }
 
@@ -135,6 +146,7 @@ void RegisterEvalMappingCommands(CLI::App* eval) {
     cmd->add_option("--gt", args->gt, "Ground-truth trajectory (reachable edges; alignment)");
     cmd->add_option("--tolerance", args->tolerance_m, "Distance tolerance in metres")->check(CLI::PositiveNumber);
     cmd->add_flag("--json", args->json, "JSON output");
+    cmd->add_flag("--histogram", args->histogram, "Also print distance histograms (diagnostics)");
     SetCallback(cmd, "map", args, RunEvalMap);
   }
 }

@@ -1,14 +1,17 @@
 // `lessmap map DATASET --out DIR`: builds the map of a first visit from the vehicle's own
 // sensors (front end, odometry, local mapping, loop closure, pose graph) and writes
 // map.lmap, trajectory.tum, map.geojson and map.png.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "client_sdk/mapping/global_map.h"
 #include "client_sdk/mapping/map_builder.h"
 #include "client_sdk/tools/commands.h"
 #include "client_sdk/tools/frontend_flags.h"
@@ -29,7 +32,52 @@ struct MapArgs {
   // than the gyro on most presets (tests/bench/RESULTS.md, mapping); without it, the gyro.
   std::string odometry_yaw = "registration";
   FrontEndFlags fe;
+  std::string features_cache;
+  bool oracle_poses = false;
+  MapBuilderOptions builder;
 };
+
+// The ground-truth pose nearest in time to `t` (trajectories are written per frame).
+const StampedPose* NearestPose(const std::vector<StampedPose>& poses, int64_t t) {
+  auto it = std::lower_bound(poses.begin(), poses.end(), t,
+                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
+  const StampedPose* best = it != poses.end() ? &*it : nullptr;
+  if (it != poses.begin() &&
+      (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
+    best = &*std::prev(it);
+  return best != nullptr && std::llabs(best->timestamp_ns - t) <= 60'000'000 ? best : nullptr;
+}
+
+// Development aid for tuning the back end: the front end's per-frame features as raw
+// records (timestamp, points, lines), so repeated runs skip the front end.
+bool ReadFeaturesCache(const std::string& path, std::vector<FrameFeatures>* out) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (f == nullptr) return false;
+  bool ok = true;
+  while (ok) {
+    FrameFeatures ff;
+    uint64_t np = 0, nl = 0;
+    if (std::fread(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f) != 1) break;
+    ok = std::fread(&np, sizeof(np), 1, f) == 1 && std::fread(&nl, sizeof(nl), 1, f) == 1;
+    if (!ok) break;
+    ff.points.resize(np);
+    ff.lines.resize(nl);
+    ok = std::fread(ff.points.data(), sizeof(ContourPoint), np, f) == np &&
+         std::fread(ff.lines.data(), sizeof(LineFeature), nl, f) == nl;
+    if (ok) out->push_back(std::move(ff));
+  }
+  std::fclose(f);
+  return ok && !out->empty();
+}
+
+void AppendFeaturesCache(std::FILE* f, const FrameFeatures& ff) {
+  const uint64_t np = ff.points.size(), nl = ff.lines.size();
+  std::fwrite(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f);
+  std::fwrite(&np, sizeof(np), 1, f);
+  std::fwrite(&nl, sizeof(nl), 1, f);
+  std::fwrite(ff.points.data(), sizeof(ContourPoint), np, f);
+  std::fwrite(ff.lines.data(), sizeof(LineFeature), nl, f);
+}
 
 absl::Status RunMap(const MapArgs& a) {
   auto ds = Dataset::Open(a.dataset);
@@ -37,41 +85,72 @@ absl::Status RunMap(const MapArgs& a) {
   std::error_code ec;
   std::filesystem::create_directories(a.out, ec);
   if (ec) return absl::PermissionDeniedError(absl::StrCat("cannot create ", a.out, ": ", ec.message()));
-  auto fe = MakeFrontEnd(*ds, a.fe);
-  if (!fe.ok()) return fe.status();
+  std::vector<FrameFeatures> cached;
+  const bool from_cache = !a.features_cache.empty() && ReadFeaturesCache(a.features_cache, &cached);
+  std::FILE* cache_out = nullptr;
+  if (!a.features_cache.empty() && !from_cache) cache_out = std::fopen(a.features_cache.c_str(), "wb");
+  std::optional<FrontEnd> fe;
+  if (!from_cache) {
+    auto made = MakeFrontEnd(*ds, a.fe);
+    if (!made.ok()) return made.status();
+    fe.emplace(std::move(*made));
+  }
 
-  MapBuilderOptions options;
+  MapBuilderOptions options = a.builder;
   options.odometry.yaw_from_gyro = a.odometry_yaw == "gyro";
   options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro;
   MapBuilder builder(options);
+  // Evaluation only (--oracle-poses): the same local mapping and global assembly from the
+  // ground-truth poses, the ceiling the front end and the fusion allow.
+  KnownPoseMapper oracle(options.local_mapping);
+  if (a.oracle_poses && ds->ground_truth().empty())
+    return absl::FailedPreconditionError("--oracle-poses needs groundtruth.tum");
   SensorCursor sensors(*ds), fe_sensors(*ds);
-  const size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
+  size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
+  if (from_cache) n = std::min(n, cached.size());
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
     sensors.FeedUntil(t, builder);
-    auto images = LoadFrameImages(*ds, i);
-    if (!images.ok()) return images.status();
-    fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
-    auto features = fe->Process(*images, t);
-    if (!features.ok()) return features.status();
-    builder.AddFrame(*features);
+    if (a.oracle_poses) {
+      const StampedPose* gt = NearestPose(ds->ground_truth(), t);
+      if (gt == nullptr) return absl::NotFoundError(absl::StrCat("no ground-truth pose near frame ", i));
+      if (from_cache) {
+        oracle.AddFrame(cached[i], gt->Planar());
+        continue;
+      }
+    }
+    if (from_cache) {
+      builder.AddFrame(cached[i]);
+    } else {
+      auto images = LoadFrameImages(*ds, i);
+      if (!images.ok()) return images.status();
+      fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
+      auto features = fe->Process(*images, t);
+      if (!features.ok()) return features.status();
+      if (cache_out != nullptr) AppendFeaturesCache(cache_out, *features);
+      if (a.oracle_poses)
+        oracle.AddFrame(*features, NearestPose(ds->ground_truth(), t)->Planar());
+      else
+        builder.AddFrame(*features);
+    }
     if ((i + 1) % 25 == 0 || i + 1 == n) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       std::fprintf(stderr, "\rmap: frame %zu/%zu  keyframes %d  loops %d  %.1f s", i + 1, n,
                    builder.stats().keyframes, builder.stats().loops_accepted, s);
     }
   }
+  if (cache_out != nullptr) std::fclose(cache_out);
   builder.Finish();
   std::fprintf(stderr, "\n");
 
-  const std::vector<MapLine> lines = builder.GlobalMap();
+  const std::vector<MapLine> lines = a.oracle_poses ? oracle.Finish() : builder.GlobalMap();
   size_t tile_bytes = 0;
   const MapFile map = MapFileFromLines(lines, a.site, 0, a.tile_size_m, 1, &tile_bytes);
   const std::filesystem::path out(a.out);
   absl::Status st = WriteMapFile(map, (out / "map.lmap").string());
   if (!st.ok()) return st;
-  const auto traj = builder.Trajectory(true);
+  const auto traj = a.oracle_poses ? ds->ground_truth() : builder.Trajectory(true);
   st = WriteTum(traj, (out / "trajectory.tum").string());
   if (!st.ok()) return st;
   st = WriteTum(builder.Trajectory(false), (out / "trajectory_odometry.tum").string());
@@ -95,7 +174,30 @@ absl::Status RunMap(const MapArgs& a) {
     render.routes.push_back(gt);
     render.route_colours.push_back(cv::Scalar(255, 255, 0));
   }
+  // loops.csv: every loop candidate (keyframe indices and start times, registered relative
+  // pose, overlap, outcome), for diagnostics against ground truth by the eval tools.
+  {
+    std::FILE* f = std::fopen((out / "loops.csv").string().c_str(), "w");
+    if (f == nullptr) return absl::PermissionDeniedError("cannot write loops.csv");
+    std::fprintf(f, "from,to,from_ns,to_ns,x,y,yaw,overlap,accepted,rejected_by_graph\n");
+    for (const auto& l : builder.loop_closures())
+      std::fprintf(f, "%d,%d,%lld,%lld,%.5f,%.5f,%.6f,%.4f,%d,%d\n", l.from_keyframe, l.to_keyframe,
+                   static_cast<long long>(l.from_timestamp_ns), static_cast<long long>(l.to_timestamp_ns),
+                   l.from_from_to.x(), l.from_from_to.y(), l.from_from_to.yaw(), l.overlap, l.accepted,
+                   l.rejected_by_graph);
+    std::fclose(f);
+  }
   const auto kfs = builder.Keyframes();
+  {
+    std::FILE* f = std::fopen((out / "keyframes.csv").string().c_str(), "w");
+    if (f == nullptr) return absl::PermissionDeniedError("cannot write keyframes.csv");
+    std::fprintf(f, "index,timestamp_ns,x,y,yaw,lines\n");
+    for (size_t i = 0; i < kfs.size(); ++i)
+      std::fprintf(f, "%zu,%lld,%.5f,%.5f,%.6f,%zu\n", i, static_cast<long long>(kfs[i].timestamp_ns),
+                   kfs[i].world_from_keyframe.x(), kfs[i].world_from_keyframe.y(),
+                   kfs[i].world_from_keyframe.yaw(), kfs[i].lines.size());
+    std::fclose(f);
+  }
   for (const auto& l : builder.loop_closures()) {
     if (!l.accepted || l.rejected_by_graph) continue;
     if (l.from_keyframe < static_cast<int>(kfs.size()) && l.to_keyframe < static_cast<int>(kfs.size()))
@@ -117,7 +219,7 @@ absl::Status RunMap(const MapArgs& a) {
               s.loops_rejected_by_graph);
   std::printf("map: %zu lines in %zu tiles, %zu tile bytes, route %.3f km, %.1f KB/km\n", lines.size(),
               map.tiles.size(), tile_bytes, route_km, route_km > 0 ? tile_bytes / 1024.0 / route_km : 0.0);
-  std::printf("wrote %s/{map.lmap,trajectory.tum,trajectory_odometry.tum,map.geojson,map.png}\n",
+  std::printf("wrote %s/{map.lmap,trajectory.tum,trajectory_odometry.tum,map.geojson,map.png,loops.csv}\n",
               a.out.c_str());
   return absl::OkStatus();
 }
@@ -136,6 +238,30 @@ void RegisterMapCommand(CLI::App& app) {
                   "Heading source of odometry: registration (bias of the gyro learned from it) or "
                   "gyro (bias from standstills); default registration, use gyro with --no-self-calibrate")
       ->check(CLI::IsMember({"registration", "gyro"}));
+  cmd->add_option("--features-cache", args->features_cache,
+                  "Development: read the front end's features from this file if it exists, else write them there");
+  cmd->add_option("--loop-max-ambiguity", args->builder.loop_max_ambiguity,
+                  "Refuse a loop when another alignment overlaps this fraction of the best (1 = off)");
+  cmd->add_flag("--loop-window-from-last-loop,!--no-loop-window-from-last-loop",
+                args->builder.loop_window_from_last_loop,
+                "Loop search window grows with the route since the last accepted loop");
+  cmd->add_flag("--gyro-factor-whole-interval,!--no-gyro-factor-whole-interval",
+                args->builder.gyro_factor_whole_interval,
+                "Gyro factors over long keyframes integrate their whole interval (odometry retains the samples)");
+  cmd->add_option("--loop-submap-keyframes", args->builder.loop_submap_keyframes,
+                  "Keyframes on either side of a loop candidate (and before the current one) in its submap");
+  cmd->add_option("--min-map-log-odds", args->builder.min_map_log_odds, "Global map: minimum log-odds of a line");
+  cmd->add_option("--min-map-observations", args->builder.min_map_observations,
+                  "Global map: minimum observations of a line");
+  cmd->add_option("--loop-max-correction-m", args->builder.loop_max_correction_m,
+                  "Largest position correction a loop may make (search radius cap)");
+  cmd->add_option("--loop-max-correction-rad", args->builder.loop_max_correction_rad,
+                  "Largest heading correction a loop may make (search yaw cap)");
+  cmd->add_option("--loop-search-yaw-per-m", args->builder.loop_search_yaw_per_m,
+                  "Loop search yaw window per metre of route between the keyframes");
+  cmd->add_flag("--oracle-poses", args->oracle_poses,
+               "Evaluation only: map from the ground-truth poses (no odometry, no loops): the map "
+               "quality the front end and the line fusion allow");
   AddFrontEndFlags(cmd, &args->fe);
   cmd->callback([args] {
     const absl::Status st = RunMap(*args);

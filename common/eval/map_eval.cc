@@ -1,5 +1,6 @@
 #include "common/eval/map_eval.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/registration/segment_index.h"
@@ -25,6 +26,10 @@ void Sample(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double step, Fn&
   const double len = (b - a).norm();
   const int n = std::max(1, static_cast<int>(std::ceil(len / step)));
   for (int i = 0; i < n; ++i) fn(a + (b - a) * ((i + 0.5) / n), len / n);
+}
+
+int Bin(double d) {
+  return std::min(MapEvalResult::kHistogramBins - 1, static_cast<int>(std::floor(d / 0.01)));
 }
 
 }  // namespace
@@ -56,14 +61,19 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
     edge_normals.push_back(e.normal);
   }
   SegmentIndex edge_index, map_index;
-  edge_index.Build(edges, 0.25, o.tolerance_m);
-  map_index.Build(map_w, 0.25, o.tolerance_m);
+  // Reach beyond the tolerance only for the diagnostic histograms (the scores gate on it).
+  const double reach = std::max(o.tolerance_m, 0.01 * MapEvalResult::kHistogramBins);
+  edge_index.Build(edges, 0.25, reach);
+  map_index.Build(map_w, 0.25, reach);
 
   double good = 0.0, sq = 0.0, nsq = 0.0;
   for (const LineFeature& f : map_w) {
     Sample(f.p0, f.p1, o.sample_step_m, [&](const Eigen::Vector2d& p, double w) {
       res.map_length_m += w;
       const double d = NearestAgreeing(edge_index, edge_normals, p, f.normal, min_cos);
+      res.precision_histogram_m[Bin(d)] += w;
+      if (d > o.tolerance_m && NearestAgreeing(edge_index, edge_normals, p, -f.normal, min_cos) <= o.tolerance_m)
+        res.wrong_side_m += w;
       if (d <= o.tolerance_m) {
         good += w;
         sq += d * d;
@@ -101,8 +111,9 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
         if (!near) return;
       }
       res.reachable_edge_length_m += w;
-      if (NearestAgreeing(map_index, map_normals, p, edge_normals[i], min_cos) <= o.tolerance_m)
-        covered += w;
+      const double d = NearestAgreeing(map_index, map_normals, p, edge_normals[i], min_cos);
+      res.recall_histogram_m[Bin(d)] += w;
+      if (d <= o.tolerance_m) covered += w;
     });
   }
   res.recall = res.reachable_edge_length_m > 0 ? covered / res.reachable_edge_length_m : 0.0;

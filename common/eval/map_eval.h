@@ -32,6 +32,15 @@ struct MapEvalResult {
   double map_length_m = 0.0;
   double reachable_edge_length_m = 0.0;
   size_t map_lines = 0;
+  // Diagnostics: length of map samples (precision) and of reachable edge samples (recall)
+  // by distance to the nearest agreeing counterpart, bins of 1 cm from 0; the last bin
+  // holds everything from kHistogramBins - 1 cm on (including "none within reach").
+  static constexpr int kHistogramBins = 21;
+  double precision_histogram_m[kHistogramBins] = {0};
+  double recall_histogram_m[kHistogramBins] = {0};
+  // Map length whose nearest agreeing edge is beyond tolerance but which lies within
+  // tolerance of some edge with the opposite normal (a line on the wrong side of a stripe).
+  double wrong_side_m = 0.0;
 };
 
 // `world_from_map` moves the map into the ground-truth world frame (identity when the map

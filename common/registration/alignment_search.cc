@@ -43,16 +43,32 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
   }
   std::sort(candidates.begin(), candidates.end(),
             [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+  const std::vector<Candidate> grid = candidates;
   if (static_cast<int>(candidates.size()) > o.refine) candidates.resize(o.refine);
   RegistrationOptions wide = registration;
   wide.initial_gate_m = std::max(wide.initial_gate_m, o.step_m);
-  std::optional<AlignmentSearchResult> best;
+  struct Refined {
+    RegistrationResult r;
+    double overlap, score;
+  };
+  std::vector<Refined> refined;
   for (const Candidate& c : candidates) {
     const RegistrationResult r = Register(points, target, c.pose, wide, nullptr);
     if (!r.converged) continue;
-    const double ov = overlap_index.Ratio(TransformLines(lines, r.target_from_source));
-    if (ov < o.min_overlap || (best && ov <= best->overlap)) continue;
-    best = AlignmentSearchResult{r, ov, c.score};
+    refined.push_back({r, overlap_index.Ratio(TransformLines(lines, r.target_from_source)), c.score});
+  }
+  const Refined* win = nullptr;
+  for (const Refined& c : refined)
+    if (c.overlap >= o.min_overlap && (win == nullptr || c.overlap > win->overlap)) win = &c;
+  if (win == nullptr) return std::nullopt;
+  AlignmentSearchResult best{win->r, win->overlap, win->score};
+  for (const Refined& c : refined)
+    if ((c.r.target_from_source.translation() - win->r.target_from_source.translation()).norm() > o.distinct_m)
+      best.runner_up_overlap = std::max(best.runner_up_overlap, c.overlap);
+  for (const Candidate& c : grid) {
+    const bool near = (c.pose.translation() - win->r.target_from_source.translation()).norm() <= o.distinct_m;
+    double& slot = near ? best.winner_score : best.runner_up_score;
+    slot = std::max(slot, c.score);
   }
   return best;
 }

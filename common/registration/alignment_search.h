@@ -24,12 +24,21 @@ struct AlignmentSearchOptions {
   int score_points = 250;
   int refine = 8;
   double min_overlap = 0.6;
+  double distinct_m = 0.6;  // refined poses farther apart than this are different answers
 };
 
 struct AlignmentSearchResult {
   RegistrationResult registration;
   double overlap = 0.0;
   double score = 0.0;  // coarse score of the winning candidate
+  // Best overlap among refined candidates that converged more than `distinct_m` away from the
+  // winner: close to `overlap` means the scene repeats (a row of identical slots) and the
+  // winner is a guess.
+  double runner_up_overlap = 0.0;
+  // The same on the coarse grid, which covers the whole window: the best score of a grid
+  // pose more than `distinct_m` from the winner, and the best score within it.
+  double runner_up_score = 0.0;
+  double winner_score = 0.0;
 };
 
 // `source_points`/`source_lines` in the source frame; `target` and `overlap_index` hold the
