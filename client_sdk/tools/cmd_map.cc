@@ -31,6 +31,11 @@ struct MapArgs {
   // With the camera rotations self-calibrated (the default), registered heading drifts less
   // than the gyro on most presets (tests/bench/RESULTS.md, mapping); without it, the gyro.
   std::string odometry_yaw = "registration";
+  // Gyro bias: also learned from the registered yaw while moving (default), or from
+  // standstills only, which keeps the graph's gyro factors independent of the registration:
+  // they then hold the heading where registration drifts (dusk) but pull the graph where the
+  // bias is poorly known (night_indoor); tests/bench/RESULTS.md, mapping.
+  std::string gyro_bias = "registration";
   FrontEndFlags fe;
   std::string features_cache;
   bool oracle_poses = false;
@@ -98,7 +103,7 @@ absl::Status RunMap(const MapArgs& a) {
 
   MapBuilderOptions options = a.builder;
   options.odometry.yaw_from_gyro = a.odometry_yaw == "gyro";
-  options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro;
+  options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro && a.gyro_bias == "registration";
   MapBuilder builder(options);
   // Evaluation only (--oracle-poses): the same local mapping and global assembly from the
   // ground-truth poses, the ceiling the front end and the fusion allow.
@@ -235,9 +240,14 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_option("--tile-size", args->tile_size_m, "Tile size in metres")->check(CLI::Range(4.0, 1024.0));
   cmd->add_option("--max-frames", args->max_frames, "Only the first N frames (0 = all)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--odometry-yaw", args->odometry_yaw,
-                  "Heading source of odometry: registration (bias of the gyro learned from it) or "
-                  "gyro (bias from standstills); default registration, use gyro with --no-self-calibrate")
+                  "Heading source of odometry: registration or gyro (bias from standstills); default "
+                  "registration, use gyro with --no-self-calibrate; the gyro bias: --gyro-bias")
       ->check(CLI::IsMember({"registration", "gyro"}));
+  cmd->add_option("--gyro-bias", args->gyro_bias,
+                  "Gyro bias of odometry and the graph's gyro factors: standstill (from standstills only) or "
+                  "registration (also learned from registered yaw while moving; with --odometry-yaw registration)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"standstill", "registration"}));
   cmd->add_option("--features-cache", args->features_cache,
                   "Development: read the front end's features from this file if it exists, else write them there");
   cmd->add_option("--loop-max-ambiguity", args->builder.loop_max_ambiguity,
