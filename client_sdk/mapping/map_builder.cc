@@ -61,7 +61,10 @@ void MapBuilder::StartKeyframe(const OdometryResult& odom) {
     graph_.AddOdometry(from, to, rel, Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
     // Gyro factor: the preintegrated yaw between the keyframes, independent of registration.
     const PreintegratedMotion pre = odometry_.Preintegrated(prev.timestamp_ns, kf.timestamp_ns);
-    const double sigma = std::sqrt(std::max(pre.covariance(2, 2), 1e-8));
+    double var = pre.covariance(2, 2);
+    if (options_.gyro_factor_bias_sigma)
+      var += pre.d_delta_d_bias(2) * pre.d_delta_d_bias(2) * odometry_.gyro_bias_variance();
+    const double sigma = std::sqrt(std::max(var, 1e-8));
     graph_.AddYaw(from, to, pre.delta.yaw(), sigma);
   }
   // The next gyro factor starts here: keep its samples however long the keyframe lasts.

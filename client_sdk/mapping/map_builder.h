@@ -57,6 +57,8 @@ struct MapBuilderOptions {
   // see tests/bench/RESULTS.md (mapping, issue 4) for why the fleet's short first visit
   // does not take it yet.
   bool gyro_factor_whole_interval = false;
+  // Gyro factors' sigma also holds the bias's uncertainty over their interval.
+  bool gyro_factor_bias_sigma = false;
   AlignmentSearchOptions loop_search;
   RegistrationOptions loop_registration;  // defaults widened in the constructor
   // Pose graph.

@@ -71,6 +71,7 @@ class Odometry {
   // so a factor spanning a standstill still integrates its whole interval.
   void RetainSamplesFrom(int64_t t_ns) { retain_from_ns_ = t_ns; }
   double gyro_bias() const { return bias_; }
+  double gyro_bias_variance() const { return bias_var_; }
 
  private:
   void DropOldSamples(int64_t before_ns);

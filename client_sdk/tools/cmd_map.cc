@@ -258,6 +258,8 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_flag("--gyro-factor-whole-interval,!--no-gyro-factor-whole-interval",
                 args->builder.gyro_factor_whole_interval,
                 "Gyro factors over long keyframes integrate their whole interval (odometry retains the samples)");
+  cmd->add_flag("--gyro-factor-bias-sigma", args->builder.gyro_factor_bias_sigma,
+                "Gyro factors' sigma includes the gyro bias's uncertainty over the interval");
   cmd->add_option("--loop-submap-keyframes", args->builder.loop_submap_keyframes,
                   "Keyframes on either side of a loop candidate (and before the current one) in its submap");
   cmd->add_option("--min-map-log-odds", args->builder.min_map_log_odds, "Global map: minimum log-odds of a line");
