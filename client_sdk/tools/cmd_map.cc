@@ -42,17 +42,6 @@ struct MapArgs {
   MapBuilderOptions builder;
 };
 
-// The ground-truth pose nearest in time to `t` (trajectories are written per frame).
-const StampedPose* NearestPose(const std::vector<StampedPose>& poses, int64_t t) {
-  auto it = std::lower_bound(poses.begin(), poses.end(), t,
-                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
-  const StampedPose* best = it != poses.end() ? &*it : nullptr;
-  if (it != poses.begin() &&
-      (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
-    best = &*std::prev(it);
-  return best != nullptr && std::llabs(best->timestamp_ns - t) <= 60'000'000 ? best : nullptr;
-}
-
 // Development aid for tuning the back end: the front end's per-frame features as raw
 // records (timestamp, points, lines), so repeated runs skip the front end.
 bool ReadFeaturesCache(const std::string& path, std::vector<FrameFeatures>* out) {
@@ -117,8 +106,9 @@ absl::Status RunMap(const MapArgs& a) {
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
     sensors.FeedUntil(t, builder);
+    const StampedPose* gt = nullptr;  // --oracle-poses only (evaluation); within 60 ms
     if (a.oracle_poses) {
-      const StampedPose* gt = NearestPose(ds->ground_truth(), t);
+      gt = NearestPose(ds->ground_truth(), t, 60'000'000);
       if (gt == nullptr) return absl::NotFoundError(absl::StrCat("no ground-truth pose near frame ", i));
       if (from_cache) {
         oracle.AddFrame(cached[i], gt->Planar());
@@ -135,7 +125,7 @@ absl::Status RunMap(const MapArgs& a) {
       if (!features.ok()) return features.status();
       if (cache_out != nullptr) AppendFeaturesCache(cache_out, *features);
       if (a.oracle_poses)
-        oracle.AddFrame(*features, NearestPose(ds->ground_truth(), t)->Planar());
+        oracle.AddFrame(*features, gt->Planar());
       else
         builder.AddFrame(*features);
     }

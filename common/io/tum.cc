@@ -1,6 +1,8 @@
 #include "common/io/tum.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -71,6 +73,16 @@ absl::Status WriteTum(const std::vector<StampedPose>& poses, const std::string& 
   out.close();
   if (!out) return absl::DataLossError(absl::StrCat("failed writing ", path));
   return absl::OkStatus();
+}
+
+const StampedPose* NearestPose(const std::vector<StampedPose>& poses, int64_t t, int64_t max_gap_ns) {
+  auto it = std::lower_bound(poses.begin(), poses.end(), t,
+                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
+  const StampedPose* best = it != poses.end() ? &*it : nullptr;
+  if (it != poses.begin() &&
+      (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
+    best = &*std::prev(it);
+  return best != nullptr && std::llabs(best->timestamp_ns - t) <= max_gap_ns ? best : nullptr;
 }
 
 }  // namespace lessmap

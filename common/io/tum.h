@@ -22,4 +22,8 @@ struct StampedPose {
 absl::StatusOr<std::vector<StampedPose>> ReadTum(const std::string& path);
 absl::Status WriteTum(const std::vector<StampedPose>& poses, const std::string& path);
 
+// The pose of `poses` (sorted by time) nearest in time to `t`, or nullptr when none lies
+// within `max_gap_ns` of it.
+const StampedPose* NearestPose(const std::vector<StampedPose>& poses, int64_t t, int64_t max_gap_ns);
+
 }  // namespace lessmap

@@ -38,13 +38,8 @@ namespace {
 
 // The pose nearest in time to `t` (within 60 ms: trajectories are written per frame).
 absl::StatusOr<SE2> PoseAt(const std::vector<StampedPose>& poses, int64_t t) {
-  auto it = std::lower_bound(poses.begin(), poses.end(), t,
-                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
-  const StampedPose* best = it != poses.end() ? &*it : nullptr;
-  if (it != poses.begin() &&
-      (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
-    best = &*std::prev(it);
-  if (!best || std::llabs(best->timestamp_ns - t) > 60'000'000)
+  const StampedPose* best = NearestPose(poses, t, 60'000'000);
+  if (!best)
     return absl::NotFoundError(absl::StrCat("no pose within 60 ms of frame ", t));
   return best->Planar();
 }
