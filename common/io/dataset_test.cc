@@ -12,6 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "common/frontend/test_scene.h"
+#include "common/io/tum.h"
 
 namespace lessmap {
 namespace {
@@ -194,6 +195,20 @@ TEST(DatasetBadInput, CorruptAndWrongSizePng) {
   auto ds2 = Dataset::Open(dir2);
   ASSERT_TRUE(ds2.ok()) << ds2.status();
   ExpectError(ds2->LoadImage(2, 1).status(), absl::StatusCode::kDataLoss, "10x10");
+}
+
+// The trajectory lookup the tools use to pair frames with poses: nearest in time on either
+// side, nothing beyond the gap.
+TEST(NearestPose, PicksTheClosestSampleWithinTheGap) {
+  std::vector<StampedPose> poses(3);
+  for (int i = 0; i < 3; ++i) poses[i].timestamp_ns = 1'000'000'000LL * (i + 1);  // 1, 2, 3 s
+  EXPECT_EQ(NearestPose(poses, 1'400'000'000LL, 500'000'000LL), &poses[0]);
+  EXPECT_EQ(NearestPose(poses, 1'600'000'000LL, 500'000'000LL), &poses[1]);
+  EXPECT_EQ(NearestPose(poses, 3'000'000'000LL, 0), &poses[2]);
+  EXPECT_EQ(NearestPose(poses, 500'000'000LL, 600'000'000LL), &poses[0]);  // before the first
+  EXPECT_EQ(NearestPose(poses, 3'700'000'000LL, 600'000'000LL), nullptr);  // 0.7 s after the last
+  EXPECT_EQ(NearestPose(poses, 2'500'000'000LL, 400'000'000LL), nullptr);  // 0.5 s from both
+  EXPECT_EQ(NearestPose({}, 0, 1'000'000'000LL), nullptr);
 }
 
 }  // namespace
