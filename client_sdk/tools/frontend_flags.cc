@@ -105,13 +105,8 @@ absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, siz
 absl::StatusOr<StampedPose> GroundTruthPose(const Dataset& dataset, int64_t t) {
   const auto& gt = dataset.ground_truth();
   if (gt.empty()) return absl::NotFoundError(absl::StrCat("data set ", dataset.dir(), " has no ground truth"));
-  auto it = std::lower_bound(gt.begin(), gt.end(), t,
-                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
-  const StampedPose* best = nullptr;
-  if (it != gt.end()) best = &*it;
-  if (it != gt.begin() && (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
-    best = &*std::prev(it);
-  if (std::llabs(best->timestamp_ns - t) > 5'000'000)
+  const StampedPose* best = NearestPose(gt, t, 5'000'000);
+  if (best == nullptr)
     return absl::NotFoundError(absl::StrCat("no ground-truth pose within 5 ms of ", t));
   return *best;
 }

@@ -58,13 +58,8 @@ struct Pass {
 };
 
 absl::StatusOr<SE2> NearestGroundTruth(const Dataset& ds, int64_t t) {
-  const auto& gt = ds.ground_truth();
-  auto it = std::lower_bound(gt.begin(), gt.end(), t,
-                             [](const StampedPose& p, int64_t v) { return p.timestamp_ns < v; });
-  const StampedPose* best = it != gt.end() ? &*it : nullptr;
-  if (it != gt.begin() && (!best || std::llabs(std::prev(it)->timestamp_ns - t) < std::llabs(best->timestamp_ns - t)))
-    best = &*std::prev(it);
-  if (!best || std::llabs(best->timestamp_ns - t) > 5'000'000)
+  const StampedPose* best = NearestPose(ds.ground_truth(), t, 5'000'000);
+  if (best == nullptr)
     return absl::NotFoundError(absl::StrCat(ds.dir(), ": no ground-truth pose within 5 ms of ", t));
   return best->Planar();
 }
