@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <optional>
 
 #include <opencv2/imgcodecs.hpp>
@@ -43,34 +44,58 @@ struct MapArgs {
 };
 
 // Development aid for tuning the back end: the front end's per-frame features as raw
-// records (timestamp, points, lines), so repeated runs skip the front end.
-bool ReadFeaturesCache(const std::string& path, std::vector<FrameFeatures>* out) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return false;
-  bool ok = true;
-  while (ok) {
+// records (timestamp, point count, line count, points, lines), so repeated runs skip the
+// front end. The file is only meaningful for the data set and build that wrote it: every
+// record is checked against the file's size and the data set's frame timestamps, and a file
+// that fails is an error (delete it to rebuild), never silently replaced.
+absl::StatusOr<std::vector<FrameFeatures>> ReadFeaturesCache(const std::string& path,
+                                                             const std::vector<int64_t>& frame_timestamps) {
+  std::error_code ec;
+  const uint64_t size = std::filesystem::file_size(path, ec);
+  if (ec) return absl::NotFoundError(absl::StrCat("features cache ", path, ": ", ec.message()));
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
+  if (f == nullptr) return absl::PermissionDeniedError(absl::StrCat("features cache ", path, ": cannot open"));
+  auto bad = [&](size_t k, const std::string& why) {
+    return absl::DataLossError(absl::StrCat("features cache ", path, ": record ", k, " ", why,
+                                            " (written for another data set or build? delete it to rebuild)"));
+  };
+  std::vector<FrameFeatures> out;
+  uint64_t offset = 0;
+  constexpr uint64_t kHeader = sizeof(int64_t) + 2 * sizeof(uint64_t);
+  while (offset < size) {
+    const size_t k = out.size();
+    if (size - offset < kHeader) return bad(k, "is truncated");
     FrameFeatures ff;
     uint64_t np = 0, nl = 0;
-    if (std::fread(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f) != 1) break;
-    ok = std::fread(&np, sizeof(np), 1, f) == 1 && std::fread(&nl, sizeof(nl), 1, f) == 1;
-    if (!ok) break;
+    if (std::fread(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f.get()) != 1 ||
+        std::fread(&np, sizeof(np), 1, f.get()) != 1 || std::fread(&nl, sizeof(nl), 1, f.get()) != 1)
+      return bad(k, "cannot be read");
+    offset += kHeader;
+    const uint64_t left = size - offset;
+    if (np > left / sizeof(ContourPoint) || nl > left / sizeof(LineFeature) ||
+        np * sizeof(ContourPoint) + nl * sizeof(LineFeature) > left)
+      return bad(k, absl::StrCat("claims ", np, " points and ", nl, " lines, more than the file holds"));
+    if (k >= frame_timestamps.size()) return bad(k, "is beyond the data set's frames");
+    if (ff.timestamp_ns != frame_timestamps[k])
+      return bad(k, absl::StrCat("has timestamp ", ff.timestamp_ns, ", the data set's frame ", frame_timestamps[k]));
     ff.points.resize(np);
     ff.lines.resize(nl);
-    ok = std::fread(ff.points.data(), sizeof(ContourPoint), np, f) == np &&
-         std::fread(ff.lines.data(), sizeof(LineFeature), nl, f) == nl;
-    if (ok) out->push_back(std::move(ff));
+    if (std::fread(ff.points.data(), sizeof(ContourPoint), np, f.get()) != np ||
+        std::fread(ff.lines.data(), sizeof(LineFeature), nl, f.get()) != nl)
+      return bad(k, "cannot be read");
+    offset += np * sizeof(ContourPoint) + nl * sizeof(LineFeature);
+    out.push_back(std::move(ff));
   }
-  std::fclose(f);
-  return ok && !out->empty();
+  if (out.empty()) return absl::DataLossError(absl::StrCat("features cache ", path, " is empty; delete it to rebuild"));
+  return out;
 }
 
-void AppendFeaturesCache(std::FILE* f, const FrameFeatures& ff) {
+bool AppendFeaturesCache(std::FILE* f, const FrameFeatures& ff) {
   const uint64_t np = ff.points.size(), nl = ff.lines.size();
-  std::fwrite(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f);
-  std::fwrite(&np, sizeof(np), 1, f);
-  std::fwrite(&nl, sizeof(nl), 1, f);
-  std::fwrite(ff.points.data(), sizeof(ContourPoint), np, f);
-  std::fwrite(ff.lines.data(), sizeof(LineFeature), nl, f);
+  return std::fwrite(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f) == 1 &&
+         std::fwrite(&np, sizeof(np), 1, f) == 1 && std::fwrite(&nl, sizeof(nl), 1, f) == 1 &&
+         std::fwrite(ff.points.data(), sizeof(ContourPoint), np, f) == np &&
+         std::fwrite(ff.lines.data(), sizeof(LineFeature), nl, f) == nl;
 }
 
 absl::Status RunMap(const MapArgs& a) {
@@ -79,10 +104,21 @@ absl::Status RunMap(const MapArgs& a) {
   std::error_code ec;
   std::filesystem::create_directories(a.out, ec);
   if (ec) return absl::PermissionDeniedError(absl::StrCat("cannot create ", a.out, ": ", ec.message()));
+  // --features-cache: read when the file exists, else written beside it and renamed into
+  // place once every frame is in (an interrupted run leaves no partial cache).
   std::vector<FrameFeatures> cached;
-  const bool from_cache = !a.features_cache.empty() && ReadFeaturesCache(a.features_cache, &cached);
+  const bool from_cache = !a.features_cache.empty() && std::filesystem::exists(a.features_cache);
+  if (from_cache) {
+    auto read = ReadFeaturesCache(a.features_cache, ds->frame_timestamps());
+    if (!read.ok()) return read.status();
+    cached = std::move(*read);
+  }
+  const std::string cache_tmp = a.features_cache + ".partial";
   std::FILE* cache_out = nullptr;
-  if (!a.features_cache.empty() && !from_cache) cache_out = std::fopen(a.features_cache.c_str(), "wb");
+  if (!a.features_cache.empty() && !from_cache) {
+    cache_out = std::fopen(cache_tmp.c_str(), "wb");
+    if (cache_out == nullptr) return absl::PermissionDeniedError(absl::StrCat("cannot write ", cache_tmp));
+  }
   std::optional<FrontEnd> fe;
   if (!from_cache) {
     auto made = MakeFrontEnd(*ds, a.fe);
@@ -101,7 +137,9 @@ absl::Status RunMap(const MapArgs& a) {
     return absl::FailedPreconditionError("--oracle-poses needs groundtruth.tum");
   SensorCursor sensors(*ds), fe_sensors(*ds);
   size_t n = a.max_frames > 0 ? std::min<size_t>(a.max_frames, ds->num_frames()) : ds->num_frames();
-  if (from_cache) n = std::min(n, cached.size());
+  if (from_cache && cached.size() < n)
+    return absl::FailedPreconditionError(absl::StrCat("features cache ", a.features_cache, " holds ", cached.size(),
+                                                      " frames, the run needs ", n, "; delete it to rebuild"));
   const auto start = std::chrono::steady_clock::now();
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
@@ -123,7 +161,11 @@ absl::Status RunMap(const MapArgs& a) {
       fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
       auto features = fe->Process(*images, t);
       if (!features.ok()) return features.status();
-      if (cache_out != nullptr) AppendFeaturesCache(cache_out, *features);
+      if (cache_out != nullptr && !AppendFeaturesCache(cache_out, *features)) {
+        std::fclose(cache_out);
+        std::filesystem::remove(cache_tmp, ec);
+        return absl::DataLossError(absl::StrCat("cannot write ", cache_tmp));
+      }
       if (a.oracle_poses)
         oracle.AddFrame(*features, gt->Planar());
       else
@@ -135,7 +177,11 @@ absl::Status RunMap(const MapArgs& a) {
                    builder.stats().keyframes, builder.stats().loops_accepted, s);
     }
   }
-  if (cache_out != nullptr) std::fclose(cache_out);
+  if (cache_out != nullptr) {
+    const bool closed = std::fclose(cache_out) == 0;
+    if (closed) std::filesystem::rename(cache_tmp, a.features_cache, ec);
+    if (!closed || ec) return absl::DataLossError(absl::StrCat("cannot write ", a.features_cache));
+  }
   builder.Finish();
   std::fprintf(stderr, "\n");
 
