@@ -326,6 +326,8 @@ class FleetRunner {
   absl::StatusOr<Rig> VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v);
   absl::StatusOr<std::vector<MapLine>> MapLines();
   void Score(const std::vector<DriveOutput>& drives, RoundReport* round);
+  void ScoreRepaint(const std::vector<DriveOutput>& drives, const std::vector<MapLine>& map_lines,
+                    RoundReport* round);
   void SplitErrors();
   absl::Status RenderPng(const RoundReport& round, const std::vector<DriveOutput>& drives,
                          const std::vector<MapLine>& lines);
@@ -340,6 +342,7 @@ class FleetRunner {
   FleetReport report_;
   std::set<std::pair<int, int>> driven_cells_;  // 1 m cells of ground the fleet drove
   std::vector<std::vector<DriveOutput>> drives_;  // per round
+  std::vector<std::vector<MapLine>> lines_;       // per round: the served map after it (map frame)
 };
 
 absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v) {
@@ -569,6 +572,75 @@ void FleetRunner::Score(const std::vector<DriveOutput>& drives, RoundReport* rou
   }
 }
 
+// The repaint in the world frame. The map frame is the first visit's, distorted by its drift
+// (tens of centimetres from place to place, more than the 0.2 m that decides "on paint"), so
+// each map line is moved to the world as the vehicles that localized near it this round saw
+// that place: the mean of their truth-from-estimate poses within kLocalFrameM (the one global
+// alignment where none did). Map lines on removed paint and not on paint that stayed or
+// arrived are stale; a new marking in some vehicle's view counts as mapped when a map line
+// lies on it.
+void FleetRunner::ScoreRepaint(const std::vector<DriveOutput>& drives, const std::vector<MapLine>& map_lines,
+                               RoundReport* round) {
+  constexpr double kLocalFrameM = 8.0;
+  constexpr int kMinLocalFrames = 20;
+  std::vector<const FrameRecord*> localized;
+  for (const DriveOutput& d : drives)
+    for (const FrameRecord& f : d.frames)
+      if (f.status == sdk::PoseStatus::kLocalized && !d.report.first_visit) localized.push_back(&f);
+  auto world_from_map_at = [&](const Eigen::Vector2d& m) {
+    double sin_sum = 0, cos_sum = 0;
+    std::vector<const FrameRecord*> near;
+    for (const FrameRecord* f : localized)
+      if ((f->estimate.translation() - m).norm() < kLocalFrameM) near.push_back(f);
+    if (static_cast<int>(near.size()) < kMinLocalFrames) return report_.world_from_map;
+    for (const FrameRecord* f : near) {
+      const double d = (f->truth * f->estimate.inverse()).yaw();
+      sin_sum += std::sin(d);
+      cos_sum += std::cos(d);
+    }
+    const double yaw = std::atan2(sin_sum, cos_sum);
+    const Eigen::Rotation2Dd rot(yaw);
+    Eigen::Vector2d t = Eigen::Vector2d::Zero();
+    for (const FrameRecord* f : near) t += f->truth.translation() - rot * f->estimate.translation();
+    return SE2(t / static_cast<double>(near.size()), yaw);
+  };
+  std::vector<Eigen::Vector2d> mids;
+  for (const MapLine& l : map_lines) mids.push_back(world_from_map_at(l.Midpoint()) * l.Midpoint());
+  round->stale_lines = 0;
+  for (size_t i = 0; i < map_lines.size(); ++i) {
+    const MapLine& l = map_lines[i];
+    const Eigen::Vector2d& m = mids[i];
+    bool on_old = false, on_new = false;
+    for (const auto& k : repaint_.removed) on_old = on_old || DistanceToMarking(k, m) < kOnPaintM;
+    if (!on_old) continue;
+    for (const auto& k : repaint_.after) on_new = on_new || DistanceToMarking(k, m) < kOnPaintM + 0.1;
+    round->stale_lines += !on_new;
+    if (!on_new && std::getenv("LESSMAP_FLEET_STALE")) {
+      double d_new = 1e9;
+      for (const auto& k : repaint_.added) d_new = std::min(d_new, DistanceToMarking(k, m));
+      Progress(absl::StrFormat("round %d: stale line %llu at (%.2f, %.2f) (world) len %.2f log-odds %.2f obs %d "
+                               "v%lld-%lld, %.2f m from new paint",
+                               round->round, static_cast<unsigned long long>(l.id), m.x(), m.y(), l.Length(),
+                               l.log_odds, l.observations, static_cast<long long>(l.first_version),
+                               static_cast<long long>(l.last_version), d_new));
+    }
+  }
+  round->new_markings_seen = round->new_markings_mapped = 0;
+  for (const auto& k : repaint_.added) {
+    bool seen = false;
+    for (const DriveOutput& d : drives)
+      for (size_t i = 0; i < d.frames.size() && !seen; i += 5)
+        seen = DistanceToVertices(k, d.frames[i].truth.translation()) < kRegionRadiusM;
+    if (!seen) continue;
+    ++round->new_markings_seen;
+    for (const Eigen::Vector2d& m : mids)
+      if (DistanceToMarking(k, m) < kOnPaintM) {
+        ++round->new_markings_mapped;
+        break;
+      }
+  }
+}
+
 void FleetRunner::SplitErrors() {
   constexpr double kCellM = 4.0;
   std::map<std::pair<int, int>, std::vector<Eigen::Vector2d>> cells;
@@ -697,38 +769,6 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
     round.mapped_route_km = driven_cells_.size() / 1000.0;
 
     ASSIGN_OR_RETURN(std::vector<MapLine> lines, MapLines());
-    if (round.repainted) {
-      round.stale_lines = 0;
-      for (const MapLine& l : lines) {
-        const Eigen::Vector2d m = l.Midpoint();
-        bool on_old = false, on_new = false;
-        for (const auto& k : repaint_.removed) on_old = on_old || DistanceToMarking(k, m) < kOnPaintM;
-        if (!on_old) continue;
-        for (const auto& k : repaint_.after) on_new = on_new || DistanceToMarking(k, m) < kOnPaintM + 0.1;
-        round.stale_lines += !on_new;
-        if (!on_new && std::getenv("LESSMAP_FLEET_STALE")) {
-          double d_new = 1e9;
-          for (const auto& k : repaint_.added) d_new = std::min(d_new, DistanceToMarking(k, m));
-          Progress(absl::StrFormat("stale line %llu at (%.2f, %.2f) len %.2f log-odds %.2f obs %d v%lld-%lld, %.2f m from new paint",
-                                   static_cast<unsigned long long>(l.id), m.x(), m.y(), l.Length(), l.log_odds,
-                                   l.observations, static_cast<long long>(l.first_version),
-                                   static_cast<long long>(l.last_version), d_new));
-        }
-      }
-      for (const auto& k : repaint_.added) {
-        bool seen = false;
-        for (const DriveOutput& d : drives)
-          for (size_t i = 0; i < d.frames.size() && !seen; i += 5)
-            seen = DistanceToVertices(k, d.frames[i].truth.translation()) < kRegionRadiusM;
-        if (!seen) continue;
-        ++round.new_markings_seen;
-        for (const MapLine& l : lines)
-          if (DistanceToMarking(k, l.Midpoint()) < kOnPaintM) {
-            ++round.new_markings_mapped;
-            break;
-          }
-      }
-    }
     RETURN_IF_ERROR(RenderPng(round, drives, lines));
     round.png = o_.png;
     Progress(absl::StrFormat("round %d done: site version %lld, %lld published lines in %lld tiles, +%lld -%lld lines",
@@ -736,6 +776,7 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
                              round.lines_removed));
     report_.rounds.push_back(std::move(round));
     drives_.push_back(std::move(drives));
+    lines_.push_back(std::move(lines));
   }
 
   // The one alignment of the map frame: the first round that localized, all its vehicles.
@@ -752,7 +793,10 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
     report_.aligned = true;
     break;
   }
-  for (size_t r = 0; r < drives_.size(); ++r) Score(drives_[r], &report_.rounds[r]);
+  for (size_t r = 0; r < drives_.size(); ++r) {
+    Score(drives_[r], &report_.rounds[r]);
+    if (report_.rounds[r].repainted) ScoreRepaint(drives_[r], lines_[r], &report_.rounds[r]);
+  }
   SplitErrors();
   return report_;
 }
