@@ -57,8 +57,10 @@ struct MapBuilderOptions {
   // see tests/bench/RESULTS.md (mapping, issue 4) for why the fleet's short first visit
   // does not take it yet.
   bool gyro_factor_whole_interval = false;
-  // Gyro factors' sigma also holds the bias's uncertainty over their interval.
-  bool gyro_factor_bias_sigma = false;
+  // Gyro factors' sigma also holds the bias's uncertainty over their interval (with the bias
+  // from standstills, the default of OdometryOptions and `lessmap map`: ATE after loops
+  // <= 0.2 % on every preset and on unseen worlds, tests/bench/RESULTS.md, mapping).
+  bool gyro_factor_bias_sigma = true;
   AlignmentSearchOptions loop_search;
   RegistrationOptions loop_registration;  // defaults widened in the constructor
   // Pose graph.

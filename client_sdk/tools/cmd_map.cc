@@ -32,11 +32,11 @@ struct MapArgs {
   // With the camera rotations self-calibrated (the default), registered heading drifts less
   // than the gyro on most presets (tests/bench/RESULTS.md, mapping); without it, the gyro.
   std::string odometry_yaw = "registration";
-  // Gyro bias: also learned from the registered yaw while moving (default), or from
-  // standstills only, which keeps the graph's gyro factors independent of the registration:
-  // they then hold the heading where registration drifts (dusk) but pull the graph where the
-  // bias is poorly known (night_indoor); tests/bench/RESULTS.md, mapping.
-  std::string gyro_bias = "registration";
+  // Gyro bias: from standstills only (default), which keeps the graph's gyro factors
+  // independent of the registration, so they hold the heading where registration drifts
+  // (dusk), their sigma widened by the bias's uncertainty (MapBuilderOptions); or also learned
+  // from the registered yaw while moving. tests/bench/RESULTS.md, mapping.
+  std::string gyro_bias = "standstill";
   FrontEndFlags fe;
   std::string features_cache;
   bool oracle_poses = false;
@@ -294,7 +294,7 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_flag("--gyro-factor-whole-interval,!--no-gyro-factor-whole-interval",
                 args->builder.gyro_factor_whole_interval,
                 "Gyro factors over long keyframes integrate their whole interval (odometry retains the samples)");
-  cmd->add_flag("--gyro-factor-bias-sigma", args->builder.gyro_factor_bias_sigma,
+  cmd->add_flag("--gyro-factor-bias-sigma,!--no-gyro-factor-bias-sigma", args->builder.gyro_factor_bias_sigma,
                 "Gyro factors' sigma includes the gyro bias's uncertainty over the interval");
   cmd->add_option("--loop-submap-keyframes", args->builder.loop_submap_keyframes,
                   "Keyframes on either side of a loop candidate (and before the current one) in its submap");
