@@ -95,6 +95,7 @@ bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odo
   reloc_frames_ = 0;
   if (static_cast<int>(target_.lines().size()) < 6) return false;
   AlignmentSearchOptions so = options_.init_search;
+  so.hint_sigma_m = 0.0;  // the carried pose is no measurement of where the vehicle is
   so.radius_m = std::clamp(options_.relocalize_radius_per_m * since_fix_m_, options_.relocalize_min_radius_m,
                            options_.relocalize_max_radius_m);
   const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, predicted, so,
@@ -167,6 +168,8 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
     r = found->registration;
     overlap = found->overlap;
     candidate_wait_m_ = 0.0;
+    candidate_frames_ = 0;
+    candidate_ambiguous_ = found->runner_up_overlap >= options_.init_max_ambiguity * found->overlap;
   } else {
     // Follow the candidate with the odometry and register again without a prior: the
     // directions this view observes are corrected, an unobservable one keeps the guess.
@@ -188,13 +191,25 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
       out.world_from_body = predicted;
       return out;
     }
+    // Still unconstrained: search again around the carried hint now and then; a constrained
+    // answer replaces the candidate.
+    if ((candidate_ambiguous_ || !Constrained(r)) && ++candidate_frames_ >= options_.init_research_every) {
+      candidate_frames_ = 0;
+      const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
+                                         options_.init_search, options_.registration);
+      if (found && Constrained(found->registration)) {
+        r = found->registration;
+        overlap = found->overlap;
+        candidate_ambiguous_ = found->runner_up_overlap >= options_.init_max_ambiguity * found->overlap;
+      }
+    }
   }
   candidate_ = r.target_from_source;
   candidate_odom_ = odom.odom_from_body;
   out.world_from_body = *candidate_;
   out.overlap = overlap;
   out.map_lines = static_cast<int>(target_.lines().size());
-  const bool constrained = Constrained(r);
+  const bool constrained = Constrained(r) && !candidate_ambiguous_;
   if (!constrained && candidate_wait_m_ <= options_.init_max_wait_m) return out;
 
   // Start the window at the constrained (or, after waiting, the best available) fix, with

@@ -50,8 +50,21 @@ struct LocalizerOptions {
   Eigen::Vector3d min_localization_sigma = {0.01, 0.01, 0.002};
   // Without a valid result for this far the status becomes LOST.
   double lost_after_m = 25.0;
-  // Initialization search around the hint.
-  AlignmentSearchOptions init_search;
+  // Initialization search around the hint, the hint weighted as a measurement good to a
+  // couple of metres (common/registration/alignment_search.h).
+  AlignmentSearchOptions init_search = [] {
+    AlignmentSearchOptions s;
+    s.hint_sigma_m = 2.0;
+    return s;
+  }();
+  // While the candidate is unconstrained (an aisle of parallel lines), the search runs again
+  // every this many frames around the hint carried by the odometry: the first view with a
+  // marking across the aisle places the candidate along it.
+  int init_research_every = 4;
+  // A search answer is not taken while another place more than the search's `distinct_m` away
+  // overlaps at least this fraction as well (a row of identical slots, one stripe of a pair in
+  // view): the candidate waits for the view that tells them apart.
+  double init_max_ambiguity = 0.95;
   // Start-up is reported LOCALIZED only once a view constrains every direction: a start view
   // of parallel lines (an aisle) leaves the along-line position at the search's grid guess.
   // Until then the candidate rides on the odometry and is re-registered each frame (its
@@ -59,7 +72,8 @@ struct LocalizerOptions {
   // degenerate and the largest standard deviation of the fix below `init_max_sigma_m`.
   double init_max_sigma_m = 0.03;
   // Still unconstrained after this far: accept the candidate with its (large) covariance.
-  double init_max_wait_m = 15.0;
+  // (15 m accepted a guess along a 40 m aisle whose first cross-aisle marking comes later.)
+  double init_max_wait_m = 30.0;
   // Residual gyro bias from the map fixes (scalar Kalman filter on the yaw-rate error of the
   // odometry): fixes at least `yaw_rate_baseline_s` apart give one measurement.
   bool yaw_rate_from_fixes = true;
@@ -153,6 +167,8 @@ class Localizer {
   std::optional<SE2> candidate_;
   SE2 candidate_odom_;
   double candidate_wait_m_ = 0.0;
+  int candidate_frames_ = 0;  // since the last search
+  bool candidate_ambiguous_ = false;  // the last search's answer had a near-equal rival
   std::deque<State> window_;
   SE2 last_odom_;
   SE2 last_world_;

@@ -108,17 +108,18 @@ struct DriveResult {
   double yaw_rate = 0.0;  // learned, at the end
 };
 
-// 3 m/s along y = 0 from x = 2 to 120; frames at 10 Hz, IMU 100 Hz (gyro z = bias), wheels 50 Hz.
-DriveResult Drive(const LocalizerOptions& options, double gyro_bias) {
-  static std::vector<LineFeature> world = WorldEdges();
-  LinesMapSource map(MapWithHole(world));
+// 3 m/s along y = 0 from x = 2 to `end_x`; frames at 10 Hz, IMU 100 Hz (gyro z = bias),
+// wheels 50 Hz.
+DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::vector<LineFeature>& world,
+                  std::vector<MapLine> map_lines, const SE2& hint, double end_x) {
+  LinesMapSource map(std::move(map_lines));
   Localizer loc(&map, options);
-  loc.SetInitialHint(SE2(2.3, 0.2, 0.02));  // a little off
+  loc.SetInitialHint(hint);
   DriveResult out;
   const double v = 3.0;
   const int64_t frame_ns = 100'000'000;
   int64_t imu_t = 0, wheel_t = 0;
-  for (int i = 0; i * 0.1 * v < 118.0; ++i) {
+  for (int i = 0; 2.0 + i * 0.1 * v < end_x; ++i) {
     const int64_t t = static_cast<int64_t>(i) * frame_ns;
     for (; imu_t <= t; imu_t += 10'000'000) {
       ImuSample s;
@@ -143,6 +144,11 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias) {
   }
   out.yaw_rate = loc.yaw_rate_correction();
   return out;
+}
+
+DriveResult Drive(const LocalizerOptions& options, double gyro_bias) {
+  static const std::vector<LineFeature> world = WorldEdges();
+  return Drive(options, gyro_bias, world, MapWithHole(world), SE2(2.3, 0.2, 0.02) /* a little off */, 120.0);
 }
 
 double YawError(const LocalizationResult& r, const SE2& truth) {
@@ -213,6 +219,56 @@ TEST(Localizer, RelocalizesWhenTheCarriedPoseIsBeyondTheRegistrationGates) {
   EXPECT_GE(relocalized, 1);
   EXPECT_GT(localized_after, 60);
   EXPECT_LT(max_after, 0.05);
+}
+
+// An aisle between two solid lane lines whose first marking across it (a stripe pair) is at
+// x = 30: until it is in view the position along the aisle is unobservable, and the start-up
+// must neither report a guess as LOCALIZED nor lock to the hint's 0.9 m along-aisle error.
+TEST(Localizer, StartUpInAnAisleWaitsForAMarkingAcrossIt) {
+  std::vector<LineFeature> world;
+  auto edge = [&](Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) {
+    LineFeature l;
+    l.p0 = a;
+    l.p1 = b;
+    l.normal = n;
+    l.confidence = 1.f;
+    world.push_back(l);
+  };
+  for (double y : {-3.0, 3.0})
+    for (double x = 0.0; x < 60.0; x += 2.0) {  // solid lane lines, in pieces as a view cuts them
+      edge({x, y - 0.05}, {x + 2.0, y - 0.05}, {0, -1});
+      edge({x, y + 0.05}, {x + 2.0, y + 0.05}, {0, 1});
+    }
+  for (double x : {30.0, 31.5}) {  // two stripes across the south half
+    edge({x - 0.05, -2.9}, {x - 0.05, -0.5}, {-1, 0});
+    edge({x + 0.05, -2.9}, {x + 0.05, -0.5}, {1, 0});
+  }
+  std::vector<MapLine> map;
+  for (const LineFeature& e : world) {
+    MapLine m;
+    m.id = map.size() + 1;
+    m.p0 = e.p0;
+    m.p1 = e.p1;
+    m.normal = e.normal;
+    m.log_odds = 6.0;
+    m.tentative = false;
+    map.push_back(m);
+  }
+  const DriveResult d = Drive(LocalizerOptions{}, 0.0, world, map, SE2(2.9, 0.1, 0.01), 40.0);
+  int localized = 0;
+  double max_error = 0.0, first_localized_x = 1e9;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const LocalizationResult& r = d.frames[i];
+    if (r.status != LocalizationStatus::kLocalized) continue;
+    const double x = d.truth[i].x();
+    first_localized_x = std::min(first_localized_x, x);
+    ++localized;
+    max_error = std::max(max_error, (r.world_from_body.translation() - d.truth[i].translation()).norm());
+  }
+  EXPECT_GT(first_localized_x, 30.0 - 7.0 - 0.5) << "LOCALIZED before a marking across the aisle was in view";
+  EXPECT_LT(first_localized_x, 32.0) << "the stripes in view constrain the start-up";
+  EXPECT_GT(localized, 35) << "LOCALIZED while the stripes are in view (x 24.5-38)";
+  EXPECT_LT(max_error, 0.05);
 }
 
 }  // namespace

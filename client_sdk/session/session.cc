@@ -306,11 +306,8 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
       if (view.ok() && view->lines.empty()) {
         MapBuilderOptions mb;
         mb.odometry.yaw_from_gyro = !o.first_visit_heading_from_registration;
-        mb.odometry.bias_from_registration = o.first_visit_heading_from_registration;
-        // The fleet test's short first visit is kept as measured with the bias learned from
-        // registration and plain gyro factors: its 21-line corridor map leaves the second
-        // round's start-up along the aisle to chance (tests/bench/RESULTS.md, fleet).
-        mb.gyro_factor_bias_sigma = false;
+        // The gyro bias from standstills (MapBuilderOptions' default, as `lessmap map`): the
+        // graph's gyro factors then hold the heading where registration drifts.
         impl->first_visit = std::make_unique<MapBuilder>(mb);
         impl->hint = SE2(o.initial_x, o.initial_y, o.initial_yaw);
         impl->stats.first_visit = true;

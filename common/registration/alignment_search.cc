@@ -44,7 +44,18 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
   std::sort(candidates.begin(), candidates.end(),
             [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
   const std::vector<Candidate> grid = candidates;
-  if (static_cast<int>(candidates.size()) > o.refine) candidates.resize(o.refine);
+  if (o.hint_sigma_m > 0.0) {
+    std::vector<Candidate> kept;
+    for (const Candidate& c : grid) {
+      if (static_cast<int>(kept.size()) >= o.refine) break;
+      bool far = true;
+      for (const Candidate& k : kept) far = far && (c.pose.translation() - k.pose.translation()).norm() > o.distinct_m;
+      if (far) kept.push_back(c);
+    }
+    candidates = std::move(kept);
+  } else if (static_cast<int>(candidates.size()) > o.refine) {
+    candidates.resize(o.refine);
+  }
   RegistrationOptions wide = registration;
   wide.initial_gate_m = std::max(wide.initial_gate_m, o.step_m);
   struct Refined {
@@ -57,9 +68,14 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
     if (!r.converged) continue;
     refined.push_back({r, overlap_index.Ratio(TransformLines(lines, r.target_from_source)), c.score});
   }
+  auto posterior = [&](const Refined& c) {
+    if (o.hint_sigma_m <= 0.0) return c.overlap;
+    const double d = (c.r.target_from_source.translation() - hint.translation()).norm() / o.hint_sigma_m;
+    return c.overlap * std::exp(-0.5 * d * d);
+  };
   const Refined* win = nullptr;
   for (const Refined& c : refined)
-    if (c.overlap >= o.min_overlap && (win == nullptr || c.overlap > win->overlap)) win = &c;
+    if (c.overlap >= o.min_overlap && (win == nullptr || posterior(c) > posterior(*win))) win = &c;
   if (win == nullptr) return std::nullopt;
   AlignmentSearchResult best{win->r, win->overlap, win->score};
   for (const Refined& c : refined)

@@ -25,6 +25,13 @@ struct AlignmentSearchOptions {
   int refine = 8;
   double min_overlap = 0.6;
   double distinct_m = 0.6;  // refined poses farther apart than this are different answers
+  // The hint as a measurement: when `hint_sigma_m` > 0 the winner maximizes overlap times
+  // exp(-d^2 / (2 sigma^2)), d its distance from the hint, instead of the overlap alone, and
+  // the coarse candidates handed to refinement are at least `distinct_m` apart (non-maximum
+  // suppression), so a place near the hint is refined even when a far one scores higher.
+  // Where the map is still sparse (a short first visit's first metres are tentative) the
+  // true place can overlap less than a place metres ahead.
+  double hint_sigma_m = 0.0;
 };
 
 struct AlignmentSearchResult {

@@ -22,12 +22,14 @@ TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
   server.Start();
   o.rounds = 2;
   o.repaint_round = 0;
-  o.max_frames = 120;
+  // 40 m of one aisle: its markings across the aisle (an arrow, slot ends) come into view
+  // after 25-30 m, and until then the start-up cannot know where along the aisle it is.
+  o.max_frames = 160;
   o.work_dir = dir + "/work";
   o.png = dir + "/map.png";
   o.outage_round = 2;
-  o.outage_from = 0.4;
-  o.outage_to = 0.7;
+  o.outage_from = 0.6;  // while vehicle 0 is localized (frames 96-136)
+  o.outage_to = 0.85;
   o.stop_server = [&] { server.Stop(); };
   o.start_server = [&] { server.Start(); };
 

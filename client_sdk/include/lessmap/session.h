@@ -91,8 +91,8 @@ struct SessionOptions {
   // then ODOMETRY_ONLY (the optimized first-visit trajectory) and the keyframes are queued
   // for upload by Flush(), which ends the first visit. Needs map_update.
   bool map_first_visit = false;
-  // Heading of the first-visit odometry from registration (the gyro's bias learned from it)
-  // instead of the gyro with its bias from standstills. Registered heading drifts less when
+  // Heading of the first-visit odometry from registration instead of the gyro (the gyro's bias
+  // from standstills either way, as `lessmap map`). Registered heading drifts less when
   // the calibration's rotations are right (e.g. self-calibrated, client_sdk/calibration), and
   // more when they are 0.5 deg off.
   bool first_visit_heading_from_registration = false;
