@@ -16,16 +16,19 @@ namespace {
 
 // Paint edges of one lot row: slot stripes (0.1 m wide, 2.5 m long) at irregular spacing
 // north of the lane and a lane line south of it, from x = 0 to 130.
+// One paint edge from a to b with outward normal n.
+LineFeature Edge(Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) {
+  LineFeature l;
+  l.p0 = a;
+  l.p1 = b;
+  l.normal = n;
+  l.confidence = 1.f;
+  return l;
+}
+
 std::vector<LineFeature> WorldEdges() {
   std::vector<LineFeature> out;
-  auto edge = [&](Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) {
-    LineFeature l;
-    l.p0 = a;
-    l.p1 = b;
-    l.normal = n;
-    l.confidence = 1.f;
-    out.push_back(l);
-  };
+  auto edge = [&](Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) { out.push_back(Edge(a, b, n)); };
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> pitch(2.2, 3.2);
   for (double x = 1.0; x < 130.0; x += pitch(rng)) {
@@ -56,13 +59,14 @@ class LinesMapSource : public MapSource {
   std::vector<MapLine> lines_;
 };
 
-// The map: every edge except those in the hole x in [35, 75].
-std::vector<MapLine> MapWithHole(const std::vector<LineFeature>& world) {
+// The map: every edge except those with their midpoint's x in (hole_from, hole_to).
+std::vector<MapLine> MapWithHole(const std::vector<LineFeature>& world, double hole_from = 35.0,
+                                 double hole_to = 75.0) {
   std::vector<MapLine> out;
   uint64_t id = 1;
   for (const LineFeature& e : world) {
     const double x = e.Midpoint().x();
-    if (x > 35.0 && x < 75.0) continue;
+    if (x > hole_from && x < hole_to) continue;
     MapLine m;
     m.id = id++;
     m.p0 = e.p0;
@@ -226,14 +230,7 @@ TEST(Localizer, RelocalizesWhenTheCarriedPoseIsBeyondTheRegistrationGates) {
 // must neither report a guess as LOCALIZED nor lock to the hint's 0.9 m along-aisle error.
 TEST(Localizer, StartUpInAnAisleWaitsForAMarkingAcrossIt) {
   std::vector<LineFeature> world;
-  auto edge = [&](Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) {
-    LineFeature l;
-    l.p0 = a;
-    l.p1 = b;
-    l.normal = n;
-    l.confidence = 1.f;
-    world.push_back(l);
-  };
+  auto edge = [&](Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d n) { world.push_back(Edge(a, b, n)); };
   for (double y : {-3.0, 3.0})
     for (double x = 0.0; x < 60.0; x += 2.0) {  // solid lane lines, in pieces as a view cuts them
       edge({x, y - 0.05}, {x + 2.0, y - 0.05}, {0, -1});
@@ -243,18 +240,7 @@ TEST(Localizer, StartUpInAnAisleWaitsForAMarkingAcrossIt) {
     edge({x - 0.05, -2.9}, {x - 0.05, -0.5}, {-1, 0});
     edge({x + 0.05, -2.9}, {x + 0.05, -0.5}, {1, 0});
   }
-  std::vector<MapLine> map;
-  for (const LineFeature& e : world) {
-    MapLine m;
-    m.id = map.size() + 1;
-    m.p0 = e.p0;
-    m.p1 = e.p1;
-    m.normal = e.normal;
-    m.log_odds = 6.0;
-    m.tentative = false;
-    map.push_back(m);
-  }
-  const DriveResult d = Drive(LocalizerOptions{}, 0.0, world, map, SE2(2.9, 0.1, 0.01), 40.0);
+  const DriveResult d = Drive(LocalizerOptions{}, 0.0, world, MapWithHole(world, 0.0, 0.0), SE2(2.9, 0.1, 0.01), 40.0);
   int localized = 0;
   double max_error = 0.0, first_localized_x = 1e9;
   for (size_t i = 0; i < d.frames.size(); ++i) {
