@@ -900,7 +900,10 @@ std::string FormatReport(const FleetReport& rep, const FleetOptions& o) {
       if (d.first_visit) first_visit.Add(d.all);
       else if (!r.repainted) before_repaint.Add(d.all);
     }
-  absl::StrAppendFormat(&s, "  first-visit mapping trajectory (aligned): %s\n", first_visit.Str());
+  // The poses the session reported while mapping (each the builder's estimate at that frame,
+  // before the loops found later), moved by the alignment fitted on the localizing rounds:
+  // not the error of the finished map, which the figure below measures.
+  absl::StrAppendFormat(&s, "  first visit, poses reported while mapping (same alignment): %s\n", first_visit.Str());
   absl::StrAppendFormat(&s, "  localization vs the fleet's merged map (rounds before the repaint): %s (target <= 8 cm)\n",
                         before_repaint.Str());
   if (rep.split.frames > 0) {
