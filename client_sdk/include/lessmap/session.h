@@ -97,9 +97,9 @@ struct SessionOptions {
   // more when they are 0.5 deg off.
   bool first_visit_heading_from_registration = false;
   // Front end: body pitch/roll from the IMU and wheels for the projection to the ground
-  // (common/sensor/attitude_estimator.h). Off by default: with it on, two vehicles of the
-  // fleet test disagreed by about 1 m on a short first-visit map; not yet understood.
-  bool imu_attitude = false;
+  // (common/sensor/attitude_estimator.h), as every `lessmap` tool does. (It was off while the
+  // fleet test's start-up along its aisle was left to chance; tests/bench/RESULTS.md, fleet.)
+  bool imu_attitude = true;
   // Front end: bird's-eye cell size, metres.
   double bev_cell_m = 0.025;
 };
