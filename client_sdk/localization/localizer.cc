@@ -169,7 +169,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
     overlap = found->overlap;
     candidate_wait_m_ = 0.0;
     candidate_frames_ = 0;
-    candidate_ambiguous_ = found->runner_up_overlap >= options_.init_max_ambiguity * found->overlap;
+    candidate_ambiguous_ = found->Ambiguous(options_.init_max_ambiguity);
   } else {
     // Follow the candidate with the odometry and register again without a prior: the
     // directions this view observes are corrected, an unobservable one keeps the guess.
@@ -200,7 +200,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
       if (found && Constrained(found->registration)) {
         r = found->registration;
         overlap = found->overlap;
-        candidate_ambiguous_ = found->runner_up_overlap >= options_.init_max_ambiguity * found->overlap;
+        candidate_ambiguous_ = found->Ambiguous(options_.init_max_ambiguity);
       }
     }
   }

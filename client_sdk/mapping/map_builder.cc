@@ -142,7 +142,7 @@ void MapBuilder::DetectLoops(int index) {
     const auto found = SearchAlignment(source_points, source_lines, target, overlap_index, initial, search,
                                        options_.loop_registration);
     if (!found || found->registration.degenerate ||
-        found->runner_up_overlap >= options_.loop_max_ambiguity * found->overlap ||
+        found->Ambiguous(options_.loop_max_ambiguity) ||
         found->runner_up_score >= options_.loop_max_ambiguity * found->winner_score) {
       loops_.push_back(rec);
       continue;

@@ -144,32 +144,27 @@ absl::Status RunMap(const MapArgs& a) {
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
     sensors.FeedUntil(t, builder);
-    const StampedPose* gt = nullptr;  // --oracle-poses only (evaluation); within 60 ms
-    if (a.oracle_poses) {
-      gt = NearestPose(ds->ground_truth(), t, 60'000'000);
-      if (gt == nullptr) return absl::NotFoundError(absl::StrCat("no ground-truth pose near frame ", i));
-      if (from_cache) {
-        oracle.AddFrame(cached[i], gt->Planar());
-        continue;
-      }
-    }
-    if (from_cache) {
-      builder.AddFrame(cached[i]);
-    } else {
+    FrameFeatures computed;
+    const FrameFeatures* features = from_cache ? &cached[i] : &computed;
+    if (!from_cache) {
       auto images = LoadFrameImages(*ds, i);
       if (!images.ok()) return images.status();
       fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
-      auto features = fe->Process(*images, t);
-      if (!features.ok()) return features.status();
-      if (cache_out != nullptr && !AppendFeaturesCache(cache_out, *features)) {
+      auto processed = fe->Process(*images, t);
+      if (!processed.ok()) return processed.status();
+      computed = std::move(*processed);
+      if (cache_out != nullptr && !AppendFeaturesCache(cache_out, computed)) {
         std::fclose(cache_out);
         std::filesystem::remove(cache_tmp, ec);
         return absl::DataLossError(absl::StrCat("cannot write ", cache_tmp));
       }
-      if (a.oracle_poses)
-        oracle.AddFrame(*features, gt->Planar());
-      else
-        builder.AddFrame(*features);
+    }
+    if (a.oracle_poses) {  // evaluation only; the pose within 60 ms
+      const StampedPose* gt = NearestPose(ds->ground_truth(), t, 60'000'000);
+      if (gt == nullptr) return absl::NotFoundError(absl::StrCat("no ground-truth pose near frame ", i));
+      oracle.AddFrame(*features, gt->Planar());
+    } else {
+      builder.AddFrame(*features);
     }
     if ((i + 1) % 25 == 0 || i + 1 == n) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -43,18 +43,14 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
   }
   std::sort(candidates.begin(), candidates.end(),
             [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
-  const std::vector<Candidate> grid = candidates;
-  if (o.hint_sigma_m > 0.0) {
-    std::vector<Candidate> kept;
-    for (const Candidate& c : grid) {
-      if (static_cast<int>(kept.size()) >= o.refine) break;
-      bool far = true;
-      for (const Candidate& k : kept) far = far && (c.pose.translation() - k.pose.translation()).norm() > o.distinct_m;
-      if (far) kept.push_back(c);
-    }
-    candidates = std::move(kept);
-  } else if (static_cast<int>(candidates.size()) > o.refine) {
-    candidates.resize(o.refine);
+  // The best `refine` grid poses (at least `distinct_m` apart when the hint is weighed).
+  std::vector<const Candidate*> to_refine;
+  for (const Candidate& c : candidates) {
+    if (static_cast<int>(to_refine.size()) >= o.refine) break;
+    bool far = true;
+    if (o.hint_sigma_m > 0.0)
+      for (const Candidate* k : to_refine) far = far && (c.pose.translation() - k->pose.translation()).norm() > o.distinct_m;
+    if (far) to_refine.push_back(&c);
   }
   RegistrationOptions wide = registration;
   wide.initial_gate_m = std::max(wide.initial_gate_m, o.step_m);
@@ -63,10 +59,10 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
     double overlap, score;
   };
   std::vector<Refined> refined;
-  for (const Candidate& c : candidates) {
-    const RegistrationResult r = Register(points, target, c.pose, wide, nullptr);
+  for (const Candidate* c : to_refine) {
+    const RegistrationResult r = Register(points, target, c->pose, wide, nullptr);
     if (!r.converged) continue;
-    refined.push_back({r, overlap_index.Ratio(TransformLines(lines, r.target_from_source)), c.score});
+    refined.push_back({r, overlap_index.Ratio(TransformLines(lines, r.target_from_source)), c->score});
   }
   auto posterior = [&](const Refined& c) {
     if (o.hint_sigma_m <= 0.0) return c.overlap;
@@ -81,7 +77,7 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
   for (const Refined& c : refined)
     if ((c.r.target_from_source.translation() - win->r.target_from_source.translation()).norm() > o.distinct_m)
       best.runner_up_overlap = std::max(best.runner_up_overlap, c.overlap);
-  for (const Candidate& c : grid) {
+  for (const Candidate& c : candidates) {
     const bool near = (c.pose.translation() - win->r.target_from_source.translation()).norm() <= o.distinct_m;
     double& slot = near ? best.winner_score : best.runner_up_score;
     slot = std::max(slot, c.score);

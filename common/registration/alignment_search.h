@@ -46,6 +46,9 @@ struct AlignmentSearchResult {
   // pose more than `distinct_m` from the winner, and the best score within it.
   double runner_up_score = 0.0;
   double winner_score = 0.0;
+
+  // Another refined place overlaps at least `ratio` as well as the winner.
+  bool Ambiguous(double ratio) const { return runner_up_overlap >= ratio * overlap; }
 };
 
 // `source_points`/`source_lines` in the source frame; `target` and `overlap_index` hold the
