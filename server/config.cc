@@ -26,6 +26,21 @@ void Read(const YAML::Node& n, const char* key, T* out) {
   if (n[key]) *out = n[key].as<T>();
 }
 
+// Values that would make the vote meaningless (a line never removed, every line removed).
+absl::Status CheckMergeOptions(const MergeOptions& o, const std::string& where) {
+  auto bad = [&](const char* what) { return absl::InvalidArgumentError(absl::StrCat(where, ": ", what)); };
+  if (!(o.max_vote_log_odds > 0)) return bad("max_vote_log_odds must be > 0");
+  if (!(o.miss_log_odds > 0)) return bad("miss_log_odds must be > 0");
+  if (!(o.max_log_odds > o.remove_log_odds)) return bad("max_log_odds must be > remove_log_odds");
+  if (!(o.publish_log_odds > o.remove_log_odds && o.publish_log_odds <= o.max_log_odds))
+    return bad("publish_log_odds must be in (remove_log_odds, max_log_odds]");
+  if (!(o.min_observed_fraction > 0 && o.min_observed_fraction <= 1)) return bad("min_observed_fraction must be in (0, 1]");
+  if (!(o.min_observed_length_m > 0)) return bad("min_observed_length_m must be > 0");
+  if (!(o.registration_min_overlap >= 0 && o.registration_min_overlap <= 1))
+    return bad("registration_min_overlap must be in [0, 1]");
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
@@ -81,7 +96,7 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
       if (!(st = CheckKeys(m, path + ": merge",
                            {"max_vote_log_odds", "max_log_odds", "publish_log_odds",
                             "miss_log_odds", "remove_log_odds", "min_observed_fraction",
-                            "register_keyframes", "registration_min_overlap"}))
+                            "min_observed_length_m", "register_keyframes", "registration_min_overlap"}))
                .ok()) {
         return st;
       }
@@ -92,8 +107,10 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
       Read(m, "miss_log_odds", &o.miss_log_odds);
       Read(m, "remove_log_odds", &o.remove_log_odds);
       Read(m, "min_observed_fraction", &o.min_observed_fraction);
+      Read(m, "min_observed_length_m", &o.min_observed_length_m);
       Read(m, "register_keyframes", &o.register_keyframes);
       Read(m, "registration_min_overlap", &o.registration_min_overlap);
+      if (!(st = CheckMergeOptions(o, path + ": merge")).ok()) return st;
     }
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", e.what()));

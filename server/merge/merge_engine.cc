@@ -240,7 +240,8 @@ class MergeRun {
   }
 
   // The upload saw the place of `m`: enough of its length lies in the union of the
-  // keyframes' observed areas (a long lane line is seen piece by piece along the drive).
+  // keyframes' observed areas (a long lane line is seen piece by piece along the drive), as a
+  // fraction of the line or, for a long line, as a length.
   bool ObservedByUpload(const MapLine& m) const {
     constexpr double kStepM = 0.25;
     const double len = (m.p1 - m.p0).norm();
@@ -255,7 +256,8 @@ class MergeRun {
         }
       }
     }
-    return seen >= o_.min_observed_fraction * (n + 1);
+    return seen >= o_.min_observed_fraction * (n + 1) ||
+           (seen > 0 ? (seen - 1) * len / n : 0.0) >= o_.min_observed_length_m;
   }
   // Largest position standard deviation of a keyframe covariance (x, y, yaw); a covariance
   // that is not finite counts as unknown (infinite).

@@ -6,8 +6,8 @@
 //   3. matched lines gain votes (log-odds) and move by confidence-weighted fusion,
 //   4. unmatched lines enter as tentative map lines,
 //   5. negative evidence: map lines inside the observed-area mask that nothing matched lose
-//      votes and are removed below a threshold; lines outside the mask (under parked cars)
-//      keep their confidence,
+//      votes and are removed below a threshold (inside: most of the line, or a long stretch
+//      of a long one); lines outside the mask (under parked cars) keep their confidence,
 //   (a keyframe whose pose is uncertain by its covariance and could not be registered votes
 //   less and is no negative evidence),
 //   6. tentative lines whose log-odds pass the publish threshold are published.
@@ -41,7 +41,13 @@ struct MergeOptions {
   double publish_log_odds = 4.0;   // tentative -> served (needs two agreeing uploads)
   double miss_log_odds = 3.0;      // subtracted per upload that sees the place but not the line
   double remove_log_odds = 0.0;    // removed when below
-  double min_observed_fraction = 0.8;  // of a line's length inside the observed mask
+  // An upload saw the place of a line when this fraction of its length lies inside the
+  // union of its keyframes' observed areas, or at least `min_observed_length_m` of it does:
+  // one upload (5 keyframes, about 10 m of route) never sees 80 % of a 30 m lane line, and
+  // 8 m of a line observed without one piece of it matched is a miss as clear as a short
+  // line's.
+  double min_observed_fraction = 0.8;
+  double min_observed_length_m = 8.0;
   double min_line_length_m = 0.05;
   // Keyframe pose uncertainty (its covariance; a vehicle that mapped through an unmapped
   // stretch on odometry uploads a large one): a keyframe the server did not register to the

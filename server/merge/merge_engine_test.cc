@@ -1,5 +1,6 @@
 #include "server/merge/merge_engine.h"
 
+#include <algorithm>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -202,6 +203,50 @@ TEST(MergeEngineTest, LongLineSeenPieceByPieceIsRemovedWithinThreePasses) {
   }
   EXPECT_LE(passes, 3);
   for (const LineFeature& l : w.lines) EXPECT_FALSE(site.Near(l).empty());
+}
+
+TEST(MergeEngineTest, LongLineLongerThanAnUploadSeesIsRemovedByTheStretchItSaw) {
+  // The aisle line's piece in the first tile is 15 m (x 1-16). Each pass's upload sees the
+  // lot only up to x = 10: 9 m of that piece, 60 % of it. A stretch that long seen without the
+  // line is a miss; 4 m seen is not.
+  World w = MakeWorld();
+  std::mt19937 rng(10);
+  Site site;
+  for (int pass = 0; pass < 4; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const LineFeature aisle = w.lines.back();
+  auto west_pieces = [&] {
+    int n = 0;
+    for (const MapLine& m : site.Near(aisle)) n += m.Midpoint().x() < 16.0;
+    return n;
+  };
+  ASSERT_EQ(west_pieces(), 1);
+  w.lines.pop_back();  // repainted away
+  auto seen_up_to = [&](double x1) {
+    MapKeyframe kf = Observe(w, SE2(4, 2, 0.0), &rng);
+    for (int r = 0; r < kf.observed.height; ++r)
+      for (int c = 0; c < kf.observed.width; ++c)
+        if (kf.observed.origin.x() + 0.5 * (c + 0.5) > x1) kf.observed.Set(c, r, false);
+    kf.lines.erase(std::remove_if(kf.lines.begin(), kf.lines.end(),
+                                  [&](const KeyframeLine& kl) {
+                                    return (SE2(4, 2, 0.0) * kl.line.p0).x() > x1 ||
+                                           (SE2(4, 2, 0.0) * kl.line.p1).x() > x1;
+                                  }),
+                   kf.lines.end());
+    return kf;
+  };
+  for (int pass = 0; pass < 3; ++pass) site.Upload({seen_up_to(5.0)});
+  EXPECT_EQ(west_pieces(), 1) << "4 m of a 15 m line seen is no miss";
+  int passes = 0;
+  while (west_pieces() > 0 && passes < 10) {
+    site.Upload({seen_up_to(10.0)});
+    ++passes;
+  }
+  EXPECT_LE(passes, 3);
+  for (const LineFeature& l : w.lines) {
+    if (l.p1.x() < 10.0) {
+      EXPECT_FALSE(site.Near(l).empty()) << "a stripe in view stays";
+    }
+  }
 }
 
 TEST(MergeEngineTest, LinesUnderParkedCarsKeepConfidence) {
