@@ -24,49 +24,30 @@ const char* LocalizationStatusName(LocalizationStatus s) {
 }
 
 Localizer::Localizer(MapSource* map, LocalizerOptions options)
-    : map_(map), options_(options), odometry_(options.odometry) {
-  yaw_rate_var_ = options_.yaw_rate_sigma_radps * options_.yaw_rate_sigma_radps;
-}
+    : map_(map), options_(options), odometry_(options.odometry) {}
 
-SE2 Localizer::OdometryMotion(const SE2& a, int64_t ta, const SE2& b, int64_t tb) const {
-  const SE2 rel = a.inverse() * b;
-  const double dyaw = yaw_rate_ * 1e-9 * static_cast<double>(tb - ta);
-  if (dyaw == 0.0) return rel;
-  // The heading error grows along the interval: the translation turns by half of it.
-  const Eigen::Vector2d t = Eigen::Rotation2Dd(-0.5 * dyaw) * rel.translation();
-  return SE2(t.x(), t.y(), rel.yaw() - dyaw);
-}
-
-void Localizer::LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const SE2& odom) {
+void Localizer::LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const OdometryResult& odom) {
   if (!options_.yaw_rate_from_fixes) return;
   const double var = std::max(cov(2, 2), 1e-8);
+  const YawFix now{t, fix.yaw(), odom.odom_from_body.yaw(), var, odom.gyro_bias_radps};
   // One measurement per baseline: the fix a baseline ago is the reference, then this one is.
   if (yaw_fixes_.empty()) {
-    yaw_fixes_.push_back({t, fix.yaw(), odom.yaw(), var});
+    yaw_fixes_.push_back(now);
     return;
   }
   const YawFix ref = yaw_fixes_.front();
   const double dt = 1e-9 * static_cast<double>(t - ref.t);
   if (dt < options_.yaw_rate_baseline_s) return;
   yaw_fixes_.clear();
-  yaw_fixes_.push_back({t, fix.yaw(), odom.yaw(), var});
+  yaw_fixes_.push_back(now);
   if (dt > 10 * options_.yaw_rate_baseline_s) return;  // a long gap: start again from here
-  if (yaw_rate_ns_ > 0) {
-    const double walk_dt = 1e-9 * static_cast<double>(t - yaw_rate_ns_);
-    yaw_rate_var_ += options_.yaw_rate_walk_radps * options_.yaw_rate_walk_radps * std::max(0.0, walk_dt);
-  }
-  yaw_rate_ns_ = t;
-  // The odometry turned by d_odom where the map says d_world: its yaw rate is off by the
-  // difference over dt.
+  // The odometry turned by d_odom where the map says d_world: its bias is off by the
+  // difference over dt. The gyro's white noise over dt is in d_odom as well.
   const double d_world = SE2(0, 0, fix.yaw() - ref.world_yaw).yaw();
-  const double d_odom = SE2(0, 0, odom.yaw() - ref.odom_yaw).yaw();
-  const double z = SE2(0, 0, d_odom - d_world).yaw() / dt;
-  const double r = (var + ref.var) / (dt * dt);
-  const double innov = z - yaw_rate_;
-  if (innov * innov > 9.0 * (yaw_rate_var_ + r)) return;  // an outlier fix
-  const double k = yaw_rate_var_ / (yaw_rate_var_ + r);
-  yaw_rate_ += k * innov;
-  yaw_rate_var_ *= 1.0 - k;
+  const double d_odom = SE2(0, 0, now.odom_yaw - ref.odom_yaw).yaw();
+  const double q = options_.odometry.noise.gyro_noise_density * options_.odometry.noise.gyro_noise_density;
+  const double r = (var + ref.var) / (dt * dt) + q / dt;
+  odometry_.ObserveYawRateError(SE2(0, 0, d_odom - d_world).yaw() / dt, 0.5 * (ref.bias + now.bias), r);
 }
 
 bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odom, const SE2& predicted,
@@ -252,8 +233,7 @@ void Localizer::SolveWindow() {
     // (it keeps about 2 s): across a longer gap the odometry factor carries the yaw.
     if (s.timestamp_ns - p.timestamp_ns > kMaxYawFactorNs) continue;
     const PreintegratedMotion pre = odometry_.Preintegrated(p.timestamp_ns, s.timestamp_ns);
-    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i),
-                 pre.delta.yaw() - yaw_rate_ * 1e-9 * static_cast<double>(s.timestamp_ns - p.timestamp_ns),
+    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), pre.delta.yaw(),
                  std::sqrt(std::max(pre.covariance(2, 2), 1e-8)));
   }
   graph.Optimize();
@@ -268,7 +248,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   if (!initialized_) return Initialize(frame, odom);
 
   // Predict from the last estimate with the odometry increment.
-  const SE2 rel = OdometryMotion(last_odom_, last_ns_, odom.odom_from_body, frame.timestamp_ns);
+  const SE2 rel = last_odom_.inverse() * odom.odom_from_body;
   const SE2 predicted = last_world_ * rel;
   absl::Status st = RefreshMap(predicted.translation());
   if (!st.ok()) return st;
@@ -311,7 +291,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     cov += Eigen::Vector3d(m.x() * m.x(), m.y() * m.y(), m.z() * m.z()).asDiagonal();
     s.fix_covariance = cov;
     since_fix_m_ = 0.0;
-    LearnYawRate(frame.timestamp_ns, s.fix, cov, odom.odom_from_body);
+    LearnYawRate(frame.timestamp_ns, s.fix, cov, odom);
   }
   // The window holds the last `window_size` fixes plus the current state; invalid frames in
   // between are not kept (their motion is in the odometry factor of the next state).

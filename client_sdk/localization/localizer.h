@@ -7,9 +7,10 @@
 // Start: from a coarse hint (entrance, GNSS) a search over position and yaw finds the pose;
 // until it does, the hint moves with the odometry (a start where the map is thin or tentative
 // is left behind and the search goes on where the vehicle is).
-// Unmapped stretches: the odometry's residual gyro bias is learned from the map fixes (the
-// yaw they change by vs the odometry's, over a few seconds), so the pose carried through an
-// unmapped aisle drifts less in heading; after `relocalize_after_m` without a valid fix the
+// Unmapped stretches: the odometry's gyro bias is learned from the map fixes as well as from
+// standstills (the yaw the fixes change by vs the odometry's, over a few seconds, one
+// measurement of the odometry's bias filter), so the pose carried through an unmapped aisle
+// drifts less in heading; after `relocalize_after_m` without a valid fix the
 // vehicle searches again around the carried pose (radius growing with the distance), and a
 // candidate found counts only once the next frames confirm it.
 //
@@ -74,12 +75,13 @@ struct LocalizerOptions {
   // Still unconstrained after this far: accept the candidate with its (large) covariance.
   // (15 m accepted a guess along a 40 m aisle whose first cross-aisle marking comes later.)
   double init_max_wait_m = 30.0;
-  // Residual gyro bias from the map fixes (scalar Kalman filter on the yaw-rate error of the
-  // odometry): fixes at least `yaw_rate_baseline_s` apart give one measurement.
+  // Gyro bias from the map fixes: fixes at least `yaw_rate_baseline_s` apart give one
+  // measurement of the odometry's bias filter (its prior and random walk are the odometry's).
+  // Its variance holds both fixes' yaw variance and the gyro's own white noise integrated
+  // over the baseline (`odometry.noise.gyro_noise_density`), which dominates: 3 s of a
+  // 0.005 rad/s/sqrt(Hz) gyro leave 0.0029 rad/s.
   bool yaw_rate_from_fixes = true;
   double yaw_rate_baseline_s = 3.0;
-  double yaw_rate_sigma_radps = 0.004;  // prior
-  double yaw_rate_walk_radps = 2e-4;    // per sqrt(second)
   // Relocalization after this far without a valid fix: every `relocalize_every` frames a
   // search around the carried pose (radius 0.04 m per metre driven since the fix, within
   // [1.5, 5] m); a found pose is accepted after `relocalize_confirm` more frames register
@@ -117,9 +119,8 @@ class Localizer {
   void AddWheel(const WheelSample& s) { odometry_.AddWheel(s); }
   absl::StatusOr<LocalizationResult> ProcessFrame(const FrameFeatures& frame);
 
+  // The odometry, with its gyro bias learned from standstills and the map fixes.
   const Odometry& odometry() const { return odometry_; }
-  // The residual yaw rate of the odometry learned from the fixes (rad/s, subtracted).
-  double yaw_rate_correction() const { return yaw_rate_; }
 
  private:
   struct State {
@@ -145,10 +146,8 @@ class Localizer {
   absl::StatusOr<LocalizationResult> Initialize(const FrameFeatures& frame, const OdometryResult& odom);
   bool Constrained(const RegistrationResult& r) const;
   void SolveWindow();
-  // The odometry's motion from (odom pose a, time ta) to (b, tb) with the learned yaw rate.
-  SE2 OdometryMotion(const SE2& a, int64_t ta, const SE2& b, int64_t tb) const;
-  // A valid fix at `t`: one measurement of the odometry's yaw-rate error.
-  void LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const SE2& odom);
+  // A valid fix at `t`: with the fix a baseline ago, one measurement of the odometry's gyro bias.
+  void LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const OdometryResult& odom);
   // The relocalization search and its confirmation; true with `*r` and `*overlap` when a
   // confirmed pose is found.
   bool Relocalize(const FrameFeatures& frame, const OdometryResult& odom, const SE2& predicted,
@@ -174,13 +173,11 @@ class Localizer {
   SE2 last_world_;
   double since_fix_m_ = 0.0;
   int64_t last_ns_ = 0;
-  // Yaw-rate error of the odometry (Kalman state, variance) and recent fixes (time, world
-  // yaw, odometry yaw, yaw variance) for its measurements.
-  double yaw_rate_ = 0.0, yaw_rate_var_ = 0.0;
-  int64_t yaw_rate_ns_ = 0;
+  // The reference fix for the next gyro-bias measurement: time, world yaw, odometry yaw, yaw
+  // variance, and the bias the odometry applied then.
   struct YawFix {
     int64_t t;
-    double world_yaw, odom_yaw, var;
+    double world_yaw, odom_yaw, var, bias;
   };
   std::deque<YawFix> yaw_fixes_;
   // Relocalization: frames since the last search, the candidate and its confirmations.

@@ -1,6 +1,6 @@
 // The localizer through a stretch the map lacks: a straight drive over a row of slot lines
 // whose map has a 40 m hole; the gyro has a bias the odometry never saw at a standstill.
-// Before the hole the localizer learns the odometry's yaw-rate error from its fixes, so the
+// Before the hole the localizer learns the odometry's gyro bias from its fixes, so the
 // heading carried through the hole stays close; the status says ODOMETRY_ONLY, then LOST,
 // honestly; past the hole it localizes again (by registration, or by the relocalization
 // search when the carried pose is too far off for it).
@@ -109,13 +109,16 @@ FrameFeatures View(const std::vector<LineFeature>& world, const SE2& pose, int64
 struct DriveResult {
   std::vector<LocalizationResult> frames;
   std::vector<SE2> truth;
-  double yaw_rate = 0.0;  // learned, at the end
+  double gyro_bias = 0.0, gyro_bias_sigma = 0.0;  // learned, at the end
 };
 
-// 3 m/s along y = 0 from x = 2 to `end_x`; frames at 10 Hz, IMU 100 Hz (gyro z = bias),
-// wheels 50 Hz.
+// 3 m/s along y = 0 from x = 2 to `end_x`; frames at 10 Hz, IMU 100 Hz (gyro z = bias plus
+// white noise of `gyro_noise_density` rad/s/sqrt(Hz), seeded), wheels 50 Hz.
 DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::vector<LineFeature>& world,
-                  std::vector<MapLine> map_lines, const SE2& hint, double end_x) {
+                  std::vector<MapLine> map_lines, const SE2& hint, double end_x, double gyro_noise_density = 0.0,
+                  uint32_t seed = 1) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gyro_noise(0.0, gyro_noise_density * std::sqrt(100.0));
   LinesMapSource map(std::move(map_lines));
   Localizer loc(&map, options);
   loc.SetInitialHint(hint);
@@ -128,7 +131,7 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::
     for (; imu_t <= t; imu_t += 10'000'000) {
       ImuSample s;
       s.timestamp_ns = imu_t;
-      s.gyro_radps = Eigen::Vector3d(0, 0, gyro_bias);
+      s.gyro_radps = Eigen::Vector3d(0, 0, gyro_bias + (gyro_noise_density > 0 ? gyro_noise(rng) : 0.0));
       s.accel_mps2 = Eigen::Vector3d(0, 0, 9.80665);
       loc.AddImu(s);
     }
@@ -146,7 +149,8 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::
 
     out.truth.push_back(truth);
   }
-  out.yaw_rate = loc.yaw_rate_correction();
+  out.gyro_bias = loc.odometry().gyro_bias();
+  out.gyro_bias_sigma = std::sqrt(loc.odometry().gyro_bias_variance());
   return out;
 }
 
@@ -160,8 +164,12 @@ double YawError(const LocalizationResult& r, const SE2& truth) {
 }
 
 TEST(Localizer, CarriesTheHeadingThroughAnUnmappedStretchAndLocalizesAgain) {
-  const DriveResult d = Drive(LocalizerOptions{}, 0.004);
-  const double yaw_rate = d.yaw_rate;
+  // This drive's gyro reads its bias without noise, and the localizer is told so: the bias is
+  // learned from the fixes before the hole as well as they allow.
+  LocalizerOptions o;
+  o.odometry.noise.gyro_noise_density = 1e-4;
+  const DriveResult d = Drive(o, 0.004);
+  const double yaw_rate = d.gyro_bias;
   int localized_before = 0, odometry_only = 0, lost = 0, localized_after = 0;
   double max_before = 0, max_after = 0, yaw_at_end_of_hole = 0;
   double first_fix_after_m = 1e9;
@@ -195,9 +203,27 @@ TEST(Localizer, CarriesTheHeadingThroughAnUnmappedStretchAndLocalizesAgain) {
   // 0.004 rad/s unlearned over the hole's ~15 s would be ~3.4 deg.
   EXPECT_LT(yaw_at_end_of_hole, 0.5 * M_PI / 180) << "heading through the hole";
   EXPECT_LT(first_fix_after_m, 10.0);
-  EXPECT_NEAR(yaw_rate, 0.004, 0.0005) << "the odometry's yaw-rate error learned";
+  EXPECT_NEAR(yaw_rate, 0.004, 0.0005) << "the odometry's gyro bias learned";
   EXPECT_GT(localized_after, 80);
   EXPECT_LT(max_after, 0.05);
+}
+
+// A gyro as noisy as the simulator's (0.005 rad/s/sqrt(Hz): 0.0029 rad/s over one 3 s
+// baseline) and a map without a hole: 40 s of fixes learn the bias, and the filter's own sigma
+// covers its error. Measurements weighed by the fixes' yaw variance alone (0.001 rad/s) made
+// it overconfident, and its 3-sigma gate then refused the measurements that would have
+// corrected it: in the fleet a 0.004 rad/s bias was held at 0.0074.
+TEST(Localizer, LearnsTheGyroBiasFromNoisyRatesWithAnHonestSigma) {
+  static const std::vector<LineFeature> world = WorldEdges();
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    const double bias = 0.004;
+    const DriveResult d = Drive(LocalizerOptions{}, bias, world, MapWithHole(world, 0.0, 0.0), SE2(2.3, 0.2, 0.02),
+                                122.0, 0.005, seed);
+    SCOPED_TRACE(testing::Message() << "seed " << seed << ": bias " << d.gyro_bias << " sigma " << d.gyro_bias_sigma);
+    EXPECT_LT(std::abs(d.gyro_bias - bias), 3.0 * d.gyro_bias_sigma);
+    EXPECT_LT(std::abs(d.gyro_bias - bias), 0.0015) << "13 baselines of 0.0029 rad/s each";
+    EXPECT_LT(d.gyro_bias_sigma, 0.0015);
+  }
 }
 
 TEST(Localizer, RelocalizesWhenTheCarriedPoseIsBeyondTheRegistrationGates) {

@@ -33,6 +33,16 @@ void Odometry::DropOldSamples(int64_t before_ns) {
   drop(&wheel_);
 }
 
+bool Odometry::ObserveYawRateError(double z_radps, double bias_used_radps, double var) {
+  if (!std::isfinite(z_radps) || !std::isfinite(bias_used_radps) || !(var > 0.0)) return false;
+  const double innov = z_radps - (bias_ - bias_used_radps);
+  if (innov * innov > 9.0 * (bias_var_ + var)) return false;
+  const double k = bias_var_ / (bias_var_ + var);
+  bias_ += k * innov;
+  bias_var_ *= 1.0 - k;
+  return true;
+}
+
 OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
   OdometryResult out;
   out.timestamp_ns = frame.timestamp_ns;

@@ -72,6 +72,12 @@ class Odometry {
   void RetainSamplesFrom(int64_t t_ns) { retain_from_ns_ = t_ns; }
   double gyro_bias() const { return bias_; }
   double gyro_bias_variance() const { return bias_var_; }
+  // A measurement of the gyro bias from outside the odometry (the localizer's map fixes): over
+  // an interval the odometry's yaw turned `z_radps` per second more than the true one while it
+  // applied the bias `bias_used_radps` on average, so the bias is off by z - (bias - used).
+  // `var` is the measurement's variance (rad/s)^2. One Kalman update of the same filter the
+  // standstills feed; a measurement beyond 3 sigma is refused (false).
+  bool ObserveYawRateError(double z_radps, double bias_used_radps, double var);
 
  private:
   void DropOldSamples(int64_t before_ns);
