@@ -89,6 +89,24 @@ MapKeyframe Observe(const World& w, const SE2& world_from_kf, std::mt19937* rng,
   return kf;
 }
 
+// A keyframe at (4, 2) that sees only the strip x0 <= x <= x1 of the lot: its observed area
+// and its lines are cut to it.
+MapKeyframe ObserveStrip(const World& w, std::mt19937* rng, double x0, double x1) {
+  const SE2 pose(4, 2, 0.0);
+  MapKeyframe kf = Observe(w, pose, rng);
+  for (int r = 0; r < kf.observed.height; ++r)
+    for (int c = 0; c < kf.observed.width; ++c) {
+      const double x = kf.observed.origin.x() + 0.5 * (c + 0.5);
+      if (x < x0 || x > x1) kf.observed.Set(c, r, false);
+    }
+  auto outside = [&](const KeyframeLine& kl) {
+    const double a = (pose * kl.line.p0).x(), b = (pose * kl.line.p1).x();
+    return std::min(a, b) < x0 || std::max(a, b) > x1;
+  };
+  kf.lines.erase(std::remove_if(kf.lines.begin(), kf.lines.end(), outside), kf.lines.end());
+  return kf;
+}
+
 struct Site {
   FakeSource source;
   int64_t version = 0;
@@ -187,18 +205,9 @@ TEST(MergeEngineTest, LongLineSeenPieceByPieceIsRemovedWithinThreePasses) {
   const LineFeature aisle = w.lines.back();
   ASSERT_FALSE(site.Near(aisle).empty());
   w.lines.pop_back();  // repainted away
-  auto third = [&](double x0, double x1) {
-    MapKeyframe kf = Observe(w, SE2(4, 2, 0.0), &rng);
-    for (int r = 0; r < kf.observed.height; ++r)
-      for (int c = 0; c < kf.observed.width; ++c) {
-        const double x = kf.observed.origin.x() + 0.5 * (c + 0.5);
-        if (x < x0 || x > x1) kf.observed.Set(c, r, false);
-      }
-    return kf;
-  };
   int passes = 0;
   while (!site.Near(aisle).empty() && passes < 10) {
-    site.Upload({third(0, 9), third(8, 17), third(16, 24)});
+    site.Upload({ObserveStrip(w, &rng, 0, 9), ObserveStrip(w, &rng, 8, 17), ObserveStrip(w, &rng, 16, 24)});
     ++passes;
   }
   EXPECT_LE(passes, 3);
@@ -221,24 +230,11 @@ TEST(MergeEngineTest, LongLineLongerThanAnUploadSeesIsRemovedByTheStretchItSaw) 
   };
   ASSERT_EQ(west_pieces(), 1);
   w.lines.pop_back();  // repainted away
-  auto seen_up_to = [&](double x1) {
-    MapKeyframe kf = Observe(w, SE2(4, 2, 0.0), &rng);
-    for (int r = 0; r < kf.observed.height; ++r)
-      for (int c = 0; c < kf.observed.width; ++c)
-        if (kf.observed.origin.x() + 0.5 * (c + 0.5) > x1) kf.observed.Set(c, r, false);
-    kf.lines.erase(std::remove_if(kf.lines.begin(), kf.lines.end(),
-                                  [&](const KeyframeLine& kl) {
-                                    return (SE2(4, 2, 0.0) * kl.line.p0).x() > x1 ||
-                                           (SE2(4, 2, 0.0) * kl.line.p1).x() > x1;
-                                  }),
-                   kf.lines.end());
-    return kf;
-  };
-  for (int pass = 0; pass < 3; ++pass) site.Upload({seen_up_to(5.0)});
+  for (int pass = 0; pass < 3; ++pass) site.Upload({ObserveStrip(w, &rng, 0.0, 5.0)});
   EXPECT_EQ(west_pieces(), 1) << "4 m of a 15 m line seen is no miss";
   int passes = 0;
   while (west_pieces() > 0 && passes < 10) {
-    site.Upload({seen_up_to(10.0)});
+    site.Upload({ObserveStrip(w, &rng, 0.0, 10.0)});
     ++passes;
   }
   EXPECT_LE(passes, 3);
