@@ -228,7 +228,7 @@ class MergeRun {
           m.last_version = req_.new_version;
           w.dirty = true;
           ++result_.stats.penalized;
-          if (m.log_odds < o_.remove_log_odds) {
+          if (m.log_odds <= o_.remove_log_odds) {
             ++result_.stats.removed;
             continue;
           }

@@ -40,13 +40,15 @@ struct MergeOptions {
   double max_log_odds = 8.0;
   double publish_log_odds = 4.0;   // tentative -> served (needs two agreeing uploads)
   double miss_log_odds = 3.0;      // subtracted per upload that sees the place but not the line
-  double remove_log_odds = 0.0;    // removed when below
+  double remove_log_odds = 0.0;    // removed at or below (even odds: no longer a marking)
   // An upload saw the place of a line when this fraction of its length lies inside the
   // union of its keyframes' observed areas, or at least `min_observed_length_m` of it does:
   // one upload (5 keyframes, about 10 m of route) never sees 80 % of a 30 m lane line, and
   // 8 m of a line observed without one piece of it matched is a miss as clear as a short
-  // line's.
-  double min_observed_fraction = 0.8;
+  // line's. Half: a slot's end mark beside a parked car is seen over half its length at
+  // most (the car's side of the mark is "other" in every view), and a view of half of a
+  // marking that matches nothing is a miss; a marking still there is matched by that half.
+  double min_observed_fraction = 0.5;
   double min_observed_length_m = 8.0;
   double min_line_length_m = 0.05;
   // Keyframe pose uncertainty (its covariance; a vehicle that mapped through an unmapped

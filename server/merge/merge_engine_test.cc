@@ -112,11 +112,12 @@ struct Site {
   int64_t version = 0;
   uint64_t next_id = 1;
   MergeEngine engine;
+  double tile_size_m = 16.0;  // the lot spans two tiles: exercises splitting
 
   MergeResult Upload(std::vector<MapKeyframe> kfs) {
     MergeRequest req;
     req.site = "lot";
-    req.tile_size_m = 16.0;  // the lot spans two tiles: exercises splitting
+    req.tile_size_m = tile_size_m;
     req.new_version = ++version;
     req.next_line_id = next_id;
     req.keyframes = std::move(kfs);
@@ -215,25 +216,22 @@ TEST(MergeEngineTest, LongLineSeenPieceByPieceIsRemovedWithinThreePasses) {
 }
 
 TEST(MergeEngineTest, LongLineLongerThanAnUploadSeesIsRemovedByTheStretchItSaw) {
-  // The aisle line's piece in the first tile is 15 m (x 1-16). Each pass's upload sees the
-  // lot only up to x = 10: 9 m of that piece, 60 % of it. A stretch that long seen without the
-  // line is a miss; 4 m seen is not.
+  // With 32 m tiles the aisle line (x 1-22) is one 21 m line. Each pass's upload sees the lot
+  // only up to x = 10: 9 m of it, 43 %. A stretch that long seen without the line is a miss;
+  // 4 m seen is not.
   World w = MakeWorld();
   std::mt19937 rng(10);
   Site site;
+  site.tile_size_m = 32.0;
   for (int pass = 0; pass < 4; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
   const LineFeature aisle = w.lines.back();
-  auto west_pieces = [&] {
-    int n = 0;
-    for (const MapLine& m : site.Near(aisle)) n += m.Midpoint().x() < 16.0;
-    return n;
-  };
-  ASSERT_EQ(west_pieces(), 1);
+  ASSERT_EQ(site.Near(aisle).size(), 1u);
+  ASSERT_GT(site.Near(aisle)[0].Length(), 20.0);
   w.lines.pop_back();  // repainted away
   for (int pass = 0; pass < 3; ++pass) site.Upload({ObserveStrip(w, &rng, 0.0, 5.0)});
-  EXPECT_EQ(west_pieces(), 1) << "4 m of a 15 m line seen is no miss";
+  EXPECT_EQ(site.Near(aisle).size(), 1u) << "4 m of a 21 m line seen is no miss";
   int passes = 0;
-  while (west_pieces() > 0 && passes < 10) {
+  while (!site.Near(aisle).empty() && passes < 10) {
     site.Upload({ObserveStrip(w, &rng, 0.0, 10.0)});
     ++passes;
   }
@@ -243,6 +241,33 @@ TEST(MergeEngineTest, LongLineLongerThanAnUploadSeesIsRemovedByTheStretchItSaw) 
       EXPECT_FALSE(site.Near(l).empty()) << "a stripe in view stays";
     }
   }
+}
+
+TEST(MergeEngineTest, HalfSeenBesideACarRemovedMarkGoesPresentMarkStays) {
+  // Cars parked over the north 2 m (y > 4) of two slots' 5 m stripes: every view sees the
+  // stripes' south 3 m only (60 %, under the 80 % a whole-line view needed). Stripe edge 4 was
+  // repainted away, stripe edge 8 is still there (its south part is seen and extracted).
+  World w = MakeWorld();
+  std::mt19937 rng(11);
+  Site site;
+  for (int pass = 0; pass < 4; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  const LineFeature removed = w.lines[4], present = w.lines[8];
+  ASSERT_EQ(site.Near(removed).size(), 1u);
+  ASSERT_EQ(site.Near(present).size(), 1u);
+  World seen = w;
+  for (const LineFeature& l : {removed, present})
+    seen.cars.push_back({{l.p0.x() - 0.3, 4.0}, {l.p0.x() + 0.45, 6.5}});
+  seen.lines[8].p1.y() = 4.0;                    // the present stripe's visible part
+  seen.lines.erase(seen.lines.begin() + 4);      // the removed one: nothing to see
+  int passes = 0;
+  while (!site.Near(removed).empty() && passes < 10) {
+    site.Upload({Observe(seen, SE2(4, 2, 0.0), &rng)});
+    ++passes;
+  }
+  EXPECT_LE(passes, 3) << "most of a removed mark seen without it is a miss";
+  for (int pass = passes; pass < 5; ++pass) site.Upload({Observe(seen, SE2(4, 2, 0.0), &rng)});
+  ASSERT_EQ(site.Near(present).size(), 1u) << "the present mark is matched by its seen part";
+  EXPECT_NEAR(site.Near(present)[0].log_odds, site.engine.options().max_log_odds, 1e-6);
 }
 
 TEST(MergeEngineTest, LinesUnderParkedCarsKeepConfidence) {
