@@ -208,6 +208,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
   last_ns_ = frame.timestamp_ns;
   last_world_ = *candidate_;
   since_fix_m_ = 0.0;
+  start_tracked_m_ = 0.0;
   candidate_.reset();
   out.covariance = cov;
   out.status = LocalizationStatus::kLocalized;
@@ -278,6 +279,16 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   out.overlap = overlap;
   out.predicted = predicted;
   out.since_fix_m = valid ? 0.0 : since_fix_m_;
+  if (valid) {
+    start_tracked_m_ += since_fix_m_;
+  } else if (start_tracked_m_ < options_.start_confirm_m && since_fix_m_ >= options_.start_lost_m) {
+    // The start-up did not hold: withdraw it and search again around the hint.
+    initialized_ = false;
+    window_.clear();
+    reloc_candidate_.reset();
+    yaw_fixes_.clear();
+    return Initialize(frame, odom);
+  }
 
   State s;
   s.timestamp_ns = frame.timestamp_ns;

@@ -75,6 +75,13 @@ struct LocalizerOptions {
   // Still unconstrained after this far: accept the candidate with its (large) covariance.
   // (15 m accepted a guess along a 40 m aisle whose first cross-aisle marking comes later.)
   double init_max_wait_m = 30.0;
+  // A start-up is withdrawn when the map is lost (no valid fix for `start_lost_m`) before the
+  // vehicle has tracked it for `start_confirm_m`: a start on a look-alike (a repainted lot,
+  // whose true place overlaps less than a clean alias) loses the map within metres, where the
+  // relocalization search (radius 1.5 m, growing slowly) would not reach the true place for
+  // tens of metres. The start-up search then goes on around the hint carried by the odometry.
+  double start_confirm_m = 20.0;
+  double start_lost_m = 3.0;
   // Gyro bias from the map fixes: fixes at least `yaw_rate_baseline_s` apart give one
   // measurement of the odometry's bias filter (its prior and random walk are the odometry's).
   // Its variance holds both fixes' yaw variance and the gyro's own white noise integrated
@@ -172,6 +179,7 @@ class Localizer {
   SE2 last_odom_;
   SE2 last_world_;
   double since_fix_m_ = 0.0;
+  double start_tracked_m_ = 0.0;  // driven from the start-up to the last valid fix
   int64_t last_ns_ = 0;
   // The reference fix for the next gyro-bias measurement: time, world yaw, odometry yaw, yaw
   // variance, and the bias the odometry applied then.

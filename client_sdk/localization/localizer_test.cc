@@ -283,5 +283,37 @@ TEST(Localizer, StartUpInAnAisleWaitsForAMarkingAcrossIt) {
   EXPECT_LT(max_error, 0.05);
 }
 
+// A repainted start: the map still holds the first 8 m of the row where it was before the
+// repaint, 1.9 m further east, so the start view matches the map 1.9 m ahead and little
+// where the vehicle is. The start-up takes the look-alike; once the view holds the row beyond
+// the repaint the map is lost (x 11), and the start-up is withdrawn and found again near the
+// hint. The relocalization search (1.5 m around the carried pose, +0.04 m per metre) would
+// reach it only after some 47 m.
+TEST(Localizer, WithdrawsAStartUpOnALookAlikeOnceItLosesTheMap) {
+  static const std::vector<LineFeature> world = WorldEdges();
+  std::vector<MapLine> map = MapWithHole(world, 0.0, 0.0);
+  for (MapLine& m : map)
+    if (m.Midpoint().x() < 8.0) {
+      m.p0.x() += 1.9;
+      m.p1.x() += 1.9;
+    }
+  const DriveResult d = Drive(LocalizerOptions{}, 0.0, world, map, SE2(2.3, 0.2, 0.02), 70.0);
+  double worst_start = 0.0, max_after = 0.0;
+  int localized_after = 0;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const LocalizationResult& r = d.frames[i];
+    const double x = d.truth[i].x();
+    const double e = (r.world_from_body.translation() - d.truth[i].translation()).norm();
+    if (x < 8.0 && r.status == LocalizationStatus::kLocalized) worst_start = std::max(worst_start, e);
+    if (x > 35.0) {
+      localized_after += r.status == LocalizationStatus::kLocalized;
+      if (r.status == LocalizationStatus::kLocalized) max_after = std::max(max_after, e);
+    }
+  }
+  EXPECT_GT(worst_start, 1.6) << "the look-alike this test needs";
+  EXPECT_GT(localized_after, 100);
+  EXPECT_LT(max_after, 0.05);
+}
+
 }  // namespace
 }  // namespace lessmap

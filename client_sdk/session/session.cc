@@ -397,8 +397,13 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
         RETURN_IF_ERROR(s.MapFrame(features, r,
                                    ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
                                                  mo.observed_cell_m, mo.observed_min_fraction)));
-      } else if (std::optional<LocalKeyframe> closed = s.mapper->Flush()) {
-        RETURN_IF_ERROR(s.Closed(*closed));
+      } else {
+        if (std::optional<LocalKeyframe> closed = s.mapper->Flush()) RETURN_IF_ERROR(s.Closed(*closed));
+        // A start-up the localizer withdrew: the keyframes held since its fix hang from a pose
+        // that no longer counts.
+        s.held.clear();
+        s.in_stretch = false;
+        s.have_fix = false;
       }
     }
     ++s.stats.frames;
