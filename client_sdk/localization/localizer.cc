@@ -145,6 +145,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
     if (!st.ok()) return st;
     const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
                                        options_.init_search, options_.registration);
+    out.map_lines = static_cast<int>(target_.lines().size());
     if (!found) return out;
     r = found->registration;
     overlap = found->overlap;
@@ -159,6 +160,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
     candidate_wait_m_ += rel.translation().norm();
     absl::Status st = RefreshMap(predicted.translation());
     if (!st.ok()) return st;
+    out.map_lines = static_cast<int>(target_.lines().size());
     r = target_.empty() ? RegistrationResult{} : RegisterToMap(frame, predicted, nullptr, &overlap);
     const SE2 corr = predicted.inverse() * r.target_from_source;
     if (!r.converged || overlap < options_.min_overlap ||
@@ -189,7 +191,6 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
   candidate_odom_ = odom.odom_from_body;
   out.world_from_body = *candidate_;
   out.overlap = overlap;
-  out.map_lines = static_cast<int>(target_.lines().size());
   const bool constrained = Constrained(r) && !candidate_ambiguous_;
   if (!constrained && candidate_wait_m_ <= options_.init_max_wait_m) return out;
 
