@@ -6,8 +6,8 @@
 //   3. matched lines gain votes (log-odds) and move by confidence-weighted fusion,
 //   4. unmatched lines enter as tentative map lines,
 //   5. negative evidence: map lines inside the observed-area mask that nothing matched lose
-//      votes and are removed below a threshold (inside: most of the line, or a long stretch
-//      of a long one); lines outside the mask (under parked cars) keep their confidence,
+//      votes and are removed at a threshold (inside: half of the line, or 8 m of a long
+//      one); lines outside the mask (under parked cars) keep their confidence,
 //   (a keyframe whose pose is uncertain by its covariance and could not be registered votes
 //   less and is no negative evidence),
 //   6. tentative lines whose log-odds pass the publish threshold are published.
