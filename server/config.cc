@@ -41,6 +41,31 @@ absl::Status CheckMergeOptions(const MergeOptions& o, const std::string& where) 
   return absl::OkStatus();
 }
 
+// The rest of the file's values: sizes and limits that must be positive, and the sites.
+absl::Status CheckServerValues(const ServerConfig& c, const std::string& path) {
+  auto bad = [&](const std::string& what) { return absl::InvalidArgumentError(absl::StrCat(path, ": ", what)); };
+  if (c.listen.empty() || c.listen.rfind(':') == std::string::npos) return bad("listen must be HOST:PORT");
+  if (c.db.empty()) return bad("db must not be empty");
+  if (!(c.tile_size_m > 0 && c.tile_size_m <= 1024)) return bad("tile_size_m must be in (0, 1024]");
+  for (const SiteConfig& s : c.sites) {
+    if (s.name.empty()) return bad("sites[]: name must not be empty");
+    if (!(s.tile_size_m > 0 && s.tile_size_m <= 1024)) return bad("sites[] " + s.name + ": tile_size_m must be in (0, 1024]");
+  }
+  const ServerLimits& l = c.limits;
+  const std::pair<const char*, int> ints[] = {
+      {"max_message_bytes", l.max_message_bytes},   {"max_keyframes_per_upload", l.max_keyframes_per_upload},
+      {"max_lines_per_keyframe", l.max_lines_per_keyframe}, {"max_mask_cells", l.max_mask_cells},
+      {"max_known_tiles", l.max_known_tiles},       {"max_upload_queue", l.max_upload_queue},
+      {"max_string_bytes", l.max_string_bytes}};
+  for (const auto& [name, v] : ints)
+    if (v <= 0) return bad(absl::StrCat("limits: ", name, " must be > 0"));
+  if (!(l.max_coordinate_m > 0)) return bad("limits: max_coordinate_m must be > 0");
+  if (!(l.max_radius_m > 0)) return bad("limits: max_radius_m must be > 0");
+  if (!(l.rate_limit_rps >= 0)) return bad("limits: rate_limit_rps must be >= 0");
+  if (!(l.rate_limit_burst >= 0)) return bad("limits: rate_limit_burst must be >= 0");
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
@@ -115,7 +140,7 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", e.what()));
   }
-  return absl::OkStatus();
+  return CheckServerValues(*c, path);
 }
 
 }  // namespace lessmap::server

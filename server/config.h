@@ -1,4 +1,4 @@
-// lessmap-server configuration: a YAML file (deploy/server.yaml) overridden by flags.
+// lessmap-server configuration: a YAML file (`lessmap-server --config FILE`) overridden by flags.
 // Every field has a default; most deployments set only listen and db.
 #pragma once
 
@@ -41,7 +41,8 @@ struct ServerConfig {
   MergeOptions merge;
 };
 
-// Reads `path` over the defaults in `config`. Unknown keys are errors (typos must not pass).
+// Reads `path` over the defaults in `config`. Unknown keys, values of the wrong type and values
+// out of range are InvalidArgument errors naming the key (typos must not pass).
 absl::Status LoadServerConfig(const std::string& path, ServerConfig* config);
 
 }  // namespace lessmap::server
