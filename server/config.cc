@@ -41,7 +41,7 @@ absl::Status CheckMergeOptions(const MergeOptions& o, const std::string& where) 
   return absl::OkStatus();
 }
 
-// The rest of the file's values: sizes and limits that must be positive, and the sites.
+// Every value once read: sizes and limits that must be positive, the sites, the merge.
 absl::Status CheckServerValues(const ServerConfig& c, const std::string& path) {
   auto bad = [&](const std::string& what) { return absl::InvalidArgumentError(absl::StrCat(path, ": ", what)); };
   if (c.listen.empty() || c.listen.rfind(':') == std::string::npos) return bad("listen must be HOST:PORT");
@@ -63,7 +63,7 @@ absl::Status CheckServerValues(const ServerConfig& c, const std::string& path) {
   if (!(l.max_radius_m > 0)) return bad("limits: max_radius_m must be > 0");
   if (!(l.rate_limit_rps >= 0)) return bad("limits: rate_limit_rps must be >= 0");
   if (!(l.rate_limit_burst >= 0)) return bad("limits: rate_limit_burst must be >= 0");
-  return absl::OkStatus();
+  return CheckMergeOptions(c.merge, path + ": merge");
 }
 
 }  // namespace
@@ -135,7 +135,6 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
       Read(m, "min_observed_length_m", &o.min_observed_length_m);
       Read(m, "register_keyframes", &o.register_keyframes);
       Read(m, "registration_min_overlap", &o.registration_min_overlap);
-      if (!(st = CheckMergeOptions(o, path + ": merge")).ok()) return st;
     }
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", e.what()));

@@ -31,15 +31,14 @@ void Localizer::LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& c
   const double var = std::max(cov(2, 2), 1e-8);
   const YawFix now{t, fix.yaw(), odom.odom_from_body.yaw(), var, odom.gyro_bias_radps};
   // One measurement per baseline: the fix a baseline ago is the reference, then this one is.
-  if (yaw_fixes_.empty()) {
-    yaw_fixes_.push_back(now);
+  if (!yaw_ref_) {
+    yaw_ref_ = now;
     return;
   }
-  const YawFix ref = yaw_fixes_.front();
+  const YawFix ref = *yaw_ref_;
   const double dt = 1e-9 * static_cast<double>(t - ref.t);
   if (dt < options_.yaw_rate_baseline_s) return;
-  yaw_fixes_.clear();
-  yaw_fixes_.push_back(now);
+  yaw_ref_ = now;
   if (dt > 10 * options_.yaw_rate_baseline_s) return;  // a long gap: start again from here
   // The odometry turned by d_odom where the map says d_world: its bias is off by the
   // difference over dt. The gyro's white noise over dt is in d_odom as well.
@@ -287,7 +286,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     initialized_ = false;
     window_.clear();
     reloc_candidate_.reset();
-    yaw_fixes_.clear();
+    yaw_ref_.reset();
     return Initialize(frame, odom);
   }
 

@@ -187,7 +187,7 @@ class Localizer {
     int64_t t;
     double world_yaw, odom_yaw, var, bias;
   };
-  std::deque<YawFix> yaw_fixes_;
+  std::optional<YawFix> yaw_ref_;
   // Relocalization: frames since the last search, the candidate and its confirmations.
   int reloc_frames_ = 0;
   std::optional<SE2> reloc_candidate_;
