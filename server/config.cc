@@ -38,6 +38,7 @@ absl::Status CheckMergeOptions(const MergeOptions& o, const std::string& where) 
   if (!(o.min_observed_length_m > 0)) return bad("min_observed_length_m must be > 0");
   if (!(o.registration_min_overlap >= 0 && o.registration_min_overlap <= 1))
     return bad("registration_min_overlap must be in [0, 1]");
+  if (!(o.registration_max_chi2 > 0)) return bad("registration_max_chi2 must be > 0");
   return absl::OkStatus();
 }
 
@@ -121,7 +122,8 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
       if (!(st = CheckKeys(m, path + ": merge",
                            {"max_vote_log_odds", "max_log_odds", "publish_log_odds",
                             "miss_log_odds", "remove_log_odds", "min_observed_fraction",
-                            "min_observed_length_m", "register_keyframes", "registration_min_overlap"}))
+                            "min_observed_length_m", "register_keyframes", "registration_min_overlap",
+                            "registration_max_chi2"}))
                .ok()) {
         return st;
       }
@@ -135,6 +137,7 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
       Read(m, "min_observed_length_m", &o.min_observed_length_m);
       Read(m, "register_keyframes", &o.register_keyframes);
       Read(m, "registration_min_overlap", &o.registration_min_overlap);
+      Read(m, "registration_max_chi2", &o.registration_max_chi2);
     }
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", e.what()));

@@ -40,6 +40,11 @@ KeyframeRegistration RegisterKeyframeToMap(const MapKeyframe& kf,
       std::abs(correction.yaw()) > options.registration_max_correction_rad) {
     return out;
   }
+  Eigen::Vector3d d = r.target_from_source.ToVector() - kf.world_from_keyframe.ToVector();
+  d.z() = std::remainder(d.z(), 2 * M_PI);
+  Eigen::Matrix3d combined = cov.allFinite() ? cov : Eigen::Matrix3d::Identity() * 1e6;
+  if (r.information.determinant() > 0) combined += r.information.inverse();
+  if (!(d.dot(combined.ldlt().solve(d)) <= options.registration_max_chi2)) return out;
   const double overlap = OverlapRatio(TransformLines(kf_lines, r.target_from_source), map_lines,
                                       options.association);
   out.overlap = overlap;

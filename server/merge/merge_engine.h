@@ -66,6 +66,11 @@ struct MergeOptions {
   double registration_min_overlap = 0.3;      // eq. (7) after registration
   double registration_max_correction_m = 1.0;  // larger corrections are refused
   double registration_max_correction_rad = 0.1;
+  // A correction must agree with the keyframe's own covariance (plus the registration's):
+  // its squared Mahalanobis distance, 3 DOF, at most this (16.3: the 99.9 % quantile). A
+  // keyframe the vehicle placed well is not dragged by wrong matches, for example at the edge
+  // of the map where its new markings lie beside mapped ones.
+  double registration_max_chi2 = 16.3;
   double registration_point_spacing_m = 0.1;
 };
 

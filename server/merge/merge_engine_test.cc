@@ -7,6 +7,7 @@
 
 #include "common/fusion/log_odds.h"
 #include "common/map/tile_codec.h"
+#include "server/merge/keyframe_registration.h"
 
 namespace lessmap::server {
 namespace {
@@ -353,9 +354,10 @@ TEST(MergeEngineTest, UncertainKeyframesVoteLessAndAreNoNegativeEvidence) {
   EXPECT_TRUE(b.Near(removed).empty());
 }
 
-TEST(MergeEngineTest, DriftingKeyframeIsRegisteredToTheMap) {
+// The lot with a second row of slots at another x spacing, so registration is well
+// constrained, mapped by three passes.
+World MakeConstrainedWorld() {
   World w = MakeWorld();
-  // A second row of slots at other x spacing, so registration is well constrained.
   for (int i = 0; i < 5; ++i) {
     LineFeature l;
     l.p0 = {3.3 + 3.7 * i, 9.5};
@@ -363,14 +365,29 @@ TEST(MergeEngineTest, DriftingKeyframeIsRegisteredToTheMap) {
     l.normal = {0, 1};
     w.lines.push_back(l);
   }
+  return w;
+}
+
+std::vector<LineFeature> PublishedLines(const Site& site) {
+  std::vector<LineFeature> out;
+  for (const MapLine& m : site.All()) {
+    if (!m.tentative) out.push_back(ToLineFeature(m));
+  }
+  return out;
+}
+
+TEST(MergeEngineTest, DriftingKeyframeIsRegisteredToTheMap) {
+  const World w = MakeConstrainedWorld();
   std::mt19937 rng(7);
   Site site;
   for (int pass = 0; pass < 3; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
   const size_t lines_before = site.All().size();
-  // The vehicle believes it is at `reported` but is really at `truth` (8 cm, 0.6 deg drift).
+  // The vehicle believes it is at `reported` but is really at `truth` (8 cm, 0.6 deg drift),
+  // and its covariance says it may be that far off (5 cm, 0.6 deg sigma).
   const SE2 truth(4, 2, 0.0), reported(4.06, 1.95, 0.01);
   MapKeyframe kf = Observe(w, truth, &rng);
   kf.world_from_keyframe = reported;
+  kf.covariance = Eigen::Vector3d(0.05 * 0.05, 0.05 * 0.05, 0.01 * 0.01).asDiagonal();
   const auto r = site.Upload({kf});
   EXPECT_EQ(r.stats.keyframes_registered, 1);
   EXPECT_EQ(r.stats.added, 0);
@@ -382,6 +399,27 @@ TEST(MergeEngineTest, DriftingKeyframeIsRegisteredToTheMap) {
     }
   }
   EXPECT_LT(worst, 0.01);
+}
+
+// A correction far outside the keyframe's own covariance is refused: the vehicle placed it
+// to 2 cm, and a registration that moves it 30 cm has matched the wrong markings (at the
+// edge of the map, new markings beside mapped ones). The same keyframe with a covariance
+// that allows the move is registered.
+TEST(MergeEngineTest, CorrectionFarOutsideTheKeyframeCovarianceIsRefused) {
+  const World w = MakeConstrainedWorld();
+  std::mt19937 rng(7);
+  Site site;
+  for (int pass = 0; pass < 3; ++pass) site.Upload({Observe(w, SE2(4, 2, 0.0), &rng)});
+  MapKeyframe kf = Observe(w, SE2(4, 2, 0.0), &rng);
+  kf.world_from_keyframe = SE2(4.0, 2.3, 0.0);
+  kf.covariance = Eigen::Vector3d(0.02 * 0.02, 0.02 * 0.02, 0.003 * 0.003).asDiagonal();
+  const KeyframeRegistration sure = RegisterKeyframeToMap(kf, PublishedLines(site), MergeOptions{});
+  EXPECT_FALSE(sure.applied);
+  EXPECT_EQ((sure.world_from_keyframe.translation() - Eigen::Vector2d(4.0, 2.3)).norm(), 0.0);
+  kf.covariance = Eigen::Vector3d(0.3 * 0.3, 0.3 * 0.3, 0.01 * 0.01).asDiagonal();
+  const KeyframeRegistration unsure = RegisterKeyframeToMap(kf, PublishedLines(site), MergeOptions{});
+  EXPECT_TRUE(unsure.applied);
+  EXPECT_LT((unsure.world_from_keyframe.translation() - Eigen::Vector2d(4.0, 2.0)).norm(), 0.02);
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <Eigen/Cholesky>
+
 #include "absl/strings/str_cat.h"
 
 namespace lessmap::server {
@@ -86,6 +88,12 @@ absl::StatusOr<std::vector<MapKeyframe>> KeyframesFromProto(const v1::UploadKeyf
         return absl::InvalidArgumentError(absl::StrCat(f, ".covariance[", i, "] is not finite"));
       }
       kf.covariance(i / 3, i % 3) = p.covariance(i);
+    }
+    if (p.covariance_size() == 9) {
+      const Eigen::Matrix3d& c = kf.covariance;
+      if (!c.isApprox(c.transpose(), 1e-6) || c.llt().info() != Eigen::Success) {
+        return absl::InvalidArgumentError(absl::StrCat(f, ".covariance must be symmetric positive definite"));
+      }
     }
     kf.valid = p.valid();
     if (p.lines_size() > limits.max_lines_per_keyframe) {

@@ -298,6 +298,10 @@ TEST_F(ServerApiTest, ValidationRejectsAndChangesNothing) {
   bad.mutable_keyframes(0)->mutable_observed()->set_bits("x");
   expect(bad, grpc::StatusCode::INVALID_ARGUMENT, "keyframes[0].observed.bits");
   bad = good;
+  bad.mutable_keyframes(0)->clear_covariance();
+  for (double v : {-1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-4}) bad.mutable_keyframes(0)->add_covariance(v);
+  expect(bad, grpc::StatusCode::INVALID_ARGUMENT, "keyframes[0].covariance must be symmetric positive definite");
+  bad = good;
   for (int i = 0; i < 300; ++i) *bad.add_keyframes() = good.keyframes(0);
   expect(bad, grpc::StatusCode::RESOURCE_EXHAUSTED, "keyframes");
   bad = good;
