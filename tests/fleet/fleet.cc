@@ -407,6 +407,8 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
 
   sim::ScenarioOptions so;
   so.seed = o_.seed;  // the one lot
+  so.rig_seed = o_.seed * 1'000'003 + spec.vehicle + 1;  // each vehicle its own calibration error
+  so.drive_seed = so.rig_seed * 7'919 + spec.round;       // and its own noise on every drive
   so.car_density = o_.car_density;
   so.variant = spec.variant;
   so.variant_fraction = o_.repaint_fraction;

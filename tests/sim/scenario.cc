@@ -135,8 +135,10 @@ absl::StatusOr<std::unique_ptr<SimVehicle>> SimVehicle::Create(const ScenarioOpt
   }
   v->world_ = std::make_unique<World>(std::move(world));
 
+  const uint64_t rig_seed = o.rig_seed ? o.rig_seed : seed;
+  const uint64_t drive_seed = o.drive_seed ? o.drive_seed : seed;
   RouteOptions ro;
-  ro.seed = seed + 7;
+  ro.seed = drive_seed + 7;
   ro.length_m = o.route_length_m;
   ro.wobble_pitch_deg *= o.wobble_scale;
   ro.wobble_roll_deg *= o.wobble_scale;
@@ -148,10 +150,10 @@ absl::StatusOr<std::unique_ptr<SimVehicle>> SimVehicle::Create(const ScenarioOpt
 
   ASSIGN_OR_RETURN(v->true_rig_, MakeSurroundRig(o.width, o.height));
   v->calibration_ = PerturbRig(v->true_rig_, o.calib_rotation_error_deg,
-                               o.calib_translation_error_m, seed + 13);
+                               o.calib_translation_error_m, rig_seed + 13);
   RenderOptions rop;
   rop.preset = o.preset;
-  rop.seed = seed + 17;
+  rop.seed = drive_seed + 17;
   rop.max_range_m = o.max_range_m;
   rop.num_threads = o.render_threads;
   ASSIGN_OR_RETURN(Renderer renderer, Renderer::Create(v->true_rig_, v->world_.get(), rop));
@@ -162,12 +164,12 @@ absl::StatusOr<std::unique_ptr<SimVehicle>> SimVehicle::Create(const ScenarioOpt
     v->frame_times_.push_back(t);
   ImuConfig imu;
   imu.rate_hz = v->true_rig_.imu_rate_hz;
-  v->imu_ = SimulateImu(v->trajectory_, imu, seed + 23);
+  v->imu_ = SimulateImu(v->trajectory_, imu, drive_seed + 23);
   WheelConfig wheel;
   wheel.rate_hz = v->true_rig_.wheel_rate_hz;
   wheel.track_m = v->true_rig_.track_m;
   wheel.wheelbase_m = v->true_rig_.wheelbase_m;
-  v->wheels_ = SimulateWheels(v->trajectory_, wheel, seed + 29);
+  v->wheels_ = SimulateWheels(v->trajectory_, wheel, drive_seed + 29);
   return v;
 }
 
