@@ -97,9 +97,11 @@ OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
   bias_var_ += options_.gyro_bias_walk_radps * options_.gyro_bias_walk_radps * dt;
   // Standstill (every wheel reads zero over the interval): the gyro's mean is its bias, a
   // measurement free of any camera calibration error.
-  bool standstill = !wheel_.empty() && dt > 1e-3;
-  for (auto it = wheel_.rbegin(); standstill && it != wheel_.rend() && it->timestamp_ns >= last_ns_; ++it)
+  bool standstill = dt > 1e-3;
+  int wheel_samples = 0;
+  for (auto it = wheel_.rbegin(); standstill && it != wheel_.rend() && it->timestamp_ns >= last_ns_; ++it, ++wheel_samples)
     for (double v : it->speed_mps) standstill = standstill && v == 0.0;
+  standstill = standstill && wheel_samples > 0;  // no wheel sample in the interval: unknown
   if (standstill) {
     double sum = 0.0;
     int n = 0;
