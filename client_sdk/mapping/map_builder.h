@@ -61,6 +61,11 @@ struct MapBuilderOptions {
   // from standstills, the default of OdometryOptions and `lessmap map`: ATE after loops
   // <= 0.2 % on every preset and on unseen worlds, tests/bench/RESULTS.md, mapping).
   bool gyro_factor_bias_sigma = true;
+  // Instead: the bias estimate's error as a state of the graph, one per span in which the
+  // odometry held one estimate (a standstill starts a new one), prior sigma the odometry's
+  // bias sigma then. The gyro factors of a span share it; their sigma is the white noise.
+  // Off by default: tests/bench/RESULTS.md (mapping, session 7).
+  bool gyro_bias_states = false;
   AlignmentSearchOptions loop_search;
   RegistrationOptions loop_registration;  // defaults widened in the constructor
   // Pose graph.
@@ -150,6 +155,8 @@ class MapBuilder {
   MapBuilderStats stats_;
   double route_m_ = 0.0;
   int last_loop_from_ = -1, last_loop_to_ = -1;  // keyframes of the last accepted loop
+  int bias_state_ = -1;              // graph bias state of the current span (gyro_bias_states)
+  double bias_state_estimate_ = 0.0;  // the odometry's bias estimate over that span
   SE2 last_odom_;
   bool have_last_ = false;
 };

@@ -1,6 +1,7 @@
 // The only translation unit with Ceres autodiff cost functions for the pose graph.
 #include "client_sdk/mapping/pose_graph.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Cholesky>
@@ -61,6 +62,41 @@ class RelativeYawCost {
   double delta_, sigma_;
 };
 
+// Residual r = wrap(yaw_b - yaw_a - (delta + j * e)) / sigma, e the bias error state.
+class RelativeYawBiasCost {
+ public:
+  RelativeYawBiasCost(double delta, double sigma, double j) : delta_(delta), sigma_(sigma), j_(j) {}
+  template <typename T>
+  bool operator()(const T* a, const T* b, const T* e, T* residual) const {
+    residual[0] = WrapAngle(b[2] - a[2] - (T(delta_) + T(j_) * e[0])) / T(sigma_);
+    return true;
+  }
+  static ceres::CostFunction* Create(double delta, double sigma, double j) {
+    return new ceres::AutoDiffCostFunction<RelativeYawBiasCost, 1, 3, 3, 1>(
+        new RelativeYawBiasCost(delta, sigma, j));
+  }
+
+ private:
+  double delta_, sigma_, j_;
+};
+
+// Residual r = e / sigma: a zero-mean prior on one scalar state.
+class ScalarPriorCost {
+ public:
+  explicit ScalarPriorCost(double sigma) : sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* e, T* residual) const {
+    residual[0] = e[0] / T(sigma_);
+    return true;
+  }
+  static ceres::CostFunction* Create(double sigma) {
+    return new ceres::AutoDiffCostFunction<ScalarPriorCost, 1, 1>(new ScalarPriorCost(sigma));
+  }
+
+ private:
+  double sigma_;
+};
+
 // Residual r = sqrt_info * [p - p_meas ; wrap(yaw - yaw_meas)] (world frame).
 class PosePriorCost {
  public:
@@ -100,8 +136,14 @@ void PoseGraph::AddOdometry(int from, int to, const SE2& m, const Eigen::Matrix3
   edges_.push_back({from, to, m, SqrtInformation(cov), false});
 }
 
-void PoseGraph::AddYaw(int from, int to, double delta, double sigma) {
-  yaw_edges_.push_back({from, to, delta, sigma});
+void PoseGraph::AddYaw(int from, int to, double delta, double sigma, int bias, double d_delta_d_bias) {
+  yaw_edges_.push_back({from, to, delta, sigma, bias, d_delta_d_bias});
+}
+
+int PoseGraph::AddGyroBias(double prior_sigma) {
+  biases_.push_back({0.0});
+  bias_sigmas_.push_back(std::max(prior_sigma, 1e-9));
+  return static_cast<int>(biases_.size()) - 1;
 }
 
 void PoseGraph::AddPrior(int node, const SE2& pose, const Eigen::Matrix3d& cov) {
@@ -120,9 +162,18 @@ bool PoseGraph::SolveOnce(double loop_scale) {
     problem.AddResidualBlock(RelativePoseCost::Create(e.measurement, e.sqrt_information), loss,
                              nodes_[e.from].data(), nodes_[e.to].data());
   }
-  for (const YawEdge& e : yaw_edges_)
-    problem.AddResidualBlock(RelativeYawCost::Create(e.delta, e.sigma), nullptr,
-                             nodes_[e.from].data(), nodes_[e.to].data());
+  for (const YawEdge& e : yaw_edges_) {
+    if (e.bias < 0) {
+      problem.AddResidualBlock(RelativeYawCost::Create(e.delta, e.sigma), nullptr,
+                               nodes_[e.from].data(), nodes_[e.to].data());
+    } else {
+      problem.AddResidualBlock(RelativeYawBiasCost::Create(e.delta, e.sigma, e.d_delta_d_bias), nullptr,
+                               nodes_[e.from].data(), nodes_[e.to].data(), biases_[e.bias].data());
+    }
+  }
+  for (size_t i = 0; i < biases_.size(); ++i)
+    if (problem.HasParameterBlock(biases_[i].data()))
+      problem.AddResidualBlock(ScalarPriorCost::Create(bias_sigmas_[i]), nullptr, biases_[i].data());
   for (const PriorEdge& e : priors_)
     problem.AddResidualBlock(PosePriorCost::Create(e.pose, e.sqrt_information), nullptr,
                              nodes_[e.node].data());
@@ -176,6 +227,7 @@ bool PoseGraph::OptimizeRejectingOutliers(std::vector<LoopReport>* loops) {
   for (Edge& e : edges_)
     if (e.loop) e.active = true;
   const std::vector<std::array<double, 3>> initial = nodes_;
+  const std::vector<std::array<double, 1>> initial_biases = biases_;
   if (!Optimize(&reports)) return false;
   bool any = false;
   for (const auto& r : reports) {
@@ -187,6 +239,7 @@ bool PoseGraph::OptimizeRejectingOutliers(std::vector<LoopReport>* loops) {
   if (any) {
     // Restart from the initial guess so the outlier's pull leaves no trace.
     nodes_ = initial;
+    biases_ = initial_biases;
     std::vector<LoopReport> second;
     if (!Optimize(&second)) return false;
   }

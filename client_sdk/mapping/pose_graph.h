@@ -39,8 +39,16 @@ class PoseGraph {
   int AddNode(const SE2& world_from_node);
   // Relative measurement from_T_to with its 3x3 covariance (x, y, yaw).
   void AddOdometry(int from, int to, const SE2& from_T_to, const Eigen::Matrix3d& covariance);
-  // Relative yaw from preintegrated gyro between two nodes.
-  void AddYaw(int from, int to, double delta_yaw, double sigma_rad);
+  // Relative yaw from preintegrated gyro between two nodes. With `bias` (an index from
+  // AddGyroBias) the measurement is corrected by that bias error state:
+  // delta + d_delta_d_bias * e (the preintegration's Jacobian, -interval).
+  void AddYaw(int from, int to, double delta_yaw, double sigma_rad, int bias = -1,
+              double d_delta_d_bias = 0.0);
+  // A gyro-bias error state (rad/s) shared by the yaw factors integrated with one bias
+  // estimate: that error is common to all of them, not independent per factor. Zero-mean
+  // prior of `prior_sigma`. Returns its index.
+  int AddGyroBias(double prior_sigma_radps);
+  double gyro_bias(int i) const { return biases_[i][0]; }
   // A loop closure (robust loss); the same parameterization as odometry.
   void AddLoop(int from, int to, const SE2& from_T_to, const Eigen::Matrix3d& covariance);
 
@@ -74,6 +82,8 @@ class PoseGraph {
   struct YawEdge {
     int from, to;
     double delta, sigma;
+    int bias;
+    double d_delta_d_bias;
   };
   struct PriorEdge {
     int node;
@@ -85,6 +95,8 @@ class PoseGraph {
   std::vector<std::array<double, 3>> nodes_;
   std::vector<Edge> edges_;
   std::vector<YawEdge> yaw_edges_;
+  std::vector<std::array<double, 1>> biases_;
+  std::vector<double> bias_sigmas_;
   std::vector<PriorEdge> priors_;
   std::vector<int> constant_;
 };

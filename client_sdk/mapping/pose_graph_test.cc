@@ -87,5 +87,35 @@ TEST(PoseGraph, WrongLoopFactorIsRejectedByRobustGraph) {
   EXPECT_LT(Rmse(bad), good_rmse + 0.05);
 }
 
+// A gyro whose bias estimate is 0.01 rad/s off: 20 yaw factors of 1 s each, all integrated
+// with that estimate, and the true heading known only at node 10 (a loop, a map fix). The
+// bias state learns the error there and carries the correction to nodes 11-20; independent
+// factors (the same sigma, no state) leave the second half drifting.
+TEST(PoseGraph, GyroBiasStateCarriesTheCorrectionBeyondTheFix) {
+  constexpr double kError = 0.01, kSigma = 0.001;
+  for (bool with_state : {false, true}) {
+    PoseGraph g;
+    g.AddNode(SE2());
+    const int bias = with_state ? g.AddGyroBias(0.02) : -1;
+    for (int i = 1; i <= 20; ++i) {
+      g.AddNode(SE2(i, 0, kError * i));  // the drifted guess
+      // Measured increment = true (0) + error * dt; the Jacobian d(delta)/d(bias) is -dt.
+      g.AddOdometry(i - 1, i, SE2(1, 0, kError), Eigen::Vector3d(1e-4, 1e-4, 1.0).asDiagonal());
+      g.AddYaw(i - 1, i, kError, kSigma, bias, -1.0);
+    }
+    g.SetConstant(0);
+    g.AddPrior(10, SE2(10, 0, 0.0), Eigen::Vector3d(1e-4, 1e-4, 1e-6).asDiagonal());
+    ASSERT_TRUE(g.Optimize());
+    SCOPED_TRACE(with_state ? "bias state" : "independent factors");
+    if (with_state) {
+      EXPECT_NEAR(g.gyro_bias(bias), kError, 1e-3);
+      EXPECT_NEAR(g.node(5).yaw(), 0.0, 0.002);
+      EXPECT_NEAR(g.node(20).yaw(), 0.0, 0.002);
+    } else {
+      EXPECT_GT(g.node(20).yaw(), 0.08);  // ten factors of 0.01 beyond the fix
+    }
+  }
+}
+
 }  // namespace
 }  // namespace lessmap

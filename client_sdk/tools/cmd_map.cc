@@ -291,6 +291,9 @@ void RegisterMapCommand(CLI::App& app) {
                 "Gyro factors over long keyframes integrate their whole interval (odometry retains the samples)");
   cmd->add_flag("--gyro-factor-bias-sigma,!--no-gyro-factor-bias-sigma", args->builder.gyro_factor_bias_sigma,
                 "Gyro factors' sigma includes the gyro bias's uncertainty over the interval");
+  cmd->add_flag("--gyro-bias-states,!--no-gyro-bias-states", args->builder.gyro_bias_states,
+                "The gyro bias's error as graph states, one per span of one bias estimate (instead of "
+                "--gyro-factor-bias-sigma)");
   cmd->add_option("--loop-submap-keyframes", args->builder.loop_submap_keyframes,
                   "Keyframes on either side of a loop candidate (and before the current one) in its submap");
   cmd->add_option("--min-map-log-odds", args->builder.min_map_log_odds, "Global map: minimum log-odds of a line");
