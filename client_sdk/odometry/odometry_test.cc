@@ -13,7 +13,7 @@ constexpr int64_t kImuNs = 10'000'000, kWheelNs = 20'000'000, kFrameNs = 100'000
 // Feeds `seconds` of a gyro reading `gyro_z(t)` at 100 Hz, wheels at 50 Hz (zero speed) while
 // `wheels_on(t)`, and frames without features at 10 Hz; returns the odometry's gyro bias.
 double Drive(Odometry* odom, double seconds, const std::function<double(double)>& gyro_z,
-           const std::function<bool(double)>& wheels_on) {
+             const std::function<bool(double)>& wheels_on) {
   double bias = 0.0;
   for (int64_t t = kT0; t <= kT0 + static_cast<int64_t>(seconds * 1e9); t += kImuNs) {
     const double s = static_cast<double>(t - kT0) * 1e-9;

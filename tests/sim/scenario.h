@@ -29,8 +29,8 @@ namespace lessmap::sim {
 struct ScenarioOptions {
   uint64_t seed = 1;  // world, route, noise, calibration error: one seed for all
   // A fleet's vehicles share the lot but nothing else. Non-zero, these replace `seed` for the
-  // vehicle's calibration error (`rig_seed`) and for one drive's wobble, image noise, IMU and
-  // wheels (`drive_seed`).
+  // vehicle's calibration error (`rig_seed`) and for one drive's speed profile, wobble, image
+  // noise, IMU and wheels (`drive_seed`).
   uint64_t rig_seed = 0;
   uint64_t drive_seed = 0;
   // World: procedural (default) or a top-down floor image with its metres per pixel.
