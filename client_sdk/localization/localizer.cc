@@ -90,9 +90,15 @@ bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odo
 void Localizer::SetInitialHint(const SE2& hint) {
   hint_ = hint;
   hint_odom_.reset();
+  ResetTracking();
+}
+
+void Localizer::ResetTracking() {
   initialized_ = false;
   candidate_.reset();
   window_.clear();
+  reloc_candidate_.reset();
+  yaw_ref_.reset();
 }
 
 absl::Status Localizer::RefreshMap(const Eigen::Vector2d& center) {
@@ -283,10 +289,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     start_tracked_m_ += since_fix_m_;
   } else if (start_tracked_m_ < options_.start_confirm_m && since_fix_m_ >= options_.start_lost_m) {
     // The start-up did not hold: withdraw it and search again around the hint.
-    initialized_ = false;
-    window_.clear();
-    reloc_candidate_.reset();
-    yaw_ref_.reset();
+    ResetTracking();
     return Initialize(frame, odom);
   }
 

@@ -151,6 +151,9 @@ class Localizer {
   // Start-up with a hint: search (or follow the candidate), then start the window once the
   // view constrains the pose.
   absl::StatusOr<LocalizationResult> Initialize(const FrameFeatures& frame, const OdometryResult& odom);
+  // Tracking starts over (a new hint, a withdrawn start-up): no window, candidate,
+  // relocalization candidate or gyro-bias reference fix.
+  void ResetTracking();
   bool Constrained(const RegistrationResult& r) const;
   void SolveWindow();
   // A valid fix at `t`: with the fix a baseline ago, one measurement of the odometry's gyro bias.

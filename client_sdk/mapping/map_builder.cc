@@ -62,18 +62,17 @@ void MapBuilder::StartKeyframe(const OdometryResult& odom) {
     // Gyro factor: the preintegrated yaw between the keyframes, independent of registration.
     const PreintegratedMotion pre = odometry_.Preintegrated(prev.timestamp_ns, kf.timestamp_ns);
     double var = pre.covariance(2, 2);
+    int bias_state = -1;
     if (options_.gyro_bias_states) {
-      const double bias = odometry_.gyro_bias();
-      if (bias_state_ < 0 || bias != bias_state_estimate_) {
+      if (bias_state_ < 0 || odometry_.gyro_bias() != bias_state_estimate_) {
         bias_state_ = graph_.AddGyroBias(std::sqrt(odometry_.gyro_bias_variance()));
-        bias_state_estimate_ = bias;
+        bias_state_estimate_ = odometry_.gyro_bias();
       }
-      graph_.AddYaw(from, to, pre.delta.yaw(), std::sqrt(std::max(var, 1e-8)), bias_state_, pre.d_delta_d_bias(2));
-    } else {
-      if (options_.gyro_factor_bias_sigma)
-        var += pre.d_delta_d_bias(2) * pre.d_delta_d_bias(2) * odometry_.gyro_bias_variance();
-      graph_.AddYaw(from, to, pre.delta.yaw(), std::sqrt(std::max(var, 1e-8)));
+      bias_state = bias_state_;
+    } else if (options_.gyro_factor_bias_sigma) {
+      var = pre.CovarianceWithBias(odometry_.gyro_bias_variance())(2, 2);
     }
+    graph_.AddYaw(from, to, pre.delta.yaw(), std::sqrt(std::max(var, 1e-8)), bias_state, pre.d_delta_d_bias(2));
   }
   // The next gyro factor starts here: keep its samples however long the keyframe lasts.
   if (options_.gyro_factor_whole_interval) odometry_.RetainSamplesFrom(kf.timestamp_ns);

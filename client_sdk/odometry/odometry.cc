@@ -70,11 +70,9 @@ OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
     const SE2 ref_from_last = ref_pose_.inverse() * last_pose_;
     Eigen::Matrix3d rot = Eigen::Matrix3d::Identity();
     rot.topLeftCorner<2, 2>() = ref_from_last.rotation();
-    // The increment's noise and the gyro bias's uncertainty (common to every increment, so
-    // left out of the noise): an odometry whose bias is not yet known must not hold the
+    // With the bias's uncertainty: an odometry whose bias is not yet known must not hold the
     // registration to the gyro's yaw.
-    const Eigen::Vector3d jb = pre.d_delta_d_bias;
-    Eigen::Matrix3d cov = rot * (pre.covariance + jb * jb.transpose() * bias_var_) * rot.transpose();
+    Eigen::Matrix3d cov = rot * pre.CovarianceWithBias(bias_var_) * rot.transpose();
     cov += Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal();  // floor: keeps the inverse finite
     prior.information = cov.inverse();
   }

@@ -36,6 +36,11 @@ struct PreintegratedMotion {
     const Eigen::Vector3d v = delta.ToVector() + d_delta_d_bias * (gyro_bias - gyro_bias_used);
     return SE2::FromVector(v);
   }
+  // The covariance with a bias estimate of variance `bias_var` [rad^2/s^2]: that error is
+  // common to every increment integrated with one estimate, so `covariance` leaves it out.
+  Eigen::Matrix3d CovarianceWithBias(double bias_var) const {
+    return covariance + d_delta_d_bias * d_delta_d_bias.transpose() * bias_var;
+  }
 };
 
 // Integrates samples (sorted by time, covering [start_ns, end_ns] as far as available; rates
