@@ -327,7 +327,10 @@ TEST(ExtrinsicRefinementTest, RejectsBadInput) {
 TEST(ExtrinsicRefinementTest, ApplyRotationCorrectionsRightMultiplies) {
   const Rig truth = TrueRig();
   const Eigen::Vector3d d(0.01, -0.002, 0.004);
-  const Rig out = ApplyRotationCorrections(truth, {d, {}, {}, {}});
+  // Eigen's default constructor leaves a vector uninitialized: the other cameras' corrections
+  // are zero explicitly (with `{}` this test read garbage and failed now and then).
+  const Eigen::Vector3d z = Eigen::Vector3d::Zero();
+  const Rig out = ApplyRotationCorrections(truth, {d, z, z, z});
   const Eigen::Matrix3d expect = truth.cameras[0].body_from_camera.linear() *
                                  Eigen::AngleAxisd(d.norm(), d.normalized()).toRotationMatrix();
   EXPECT_LT((out.cameras[0].body_from_camera.linear() - expect).norm(), 1e-12);

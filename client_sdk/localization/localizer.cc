@@ -23,6 +23,13 @@ const char* LocalizationStatusName(LocalizationStatus s) {
   return "?";
 }
 
+OdometryOptions LocalizerOdometryOptions() {
+  OdometryOptions o;
+  o.noise.gyro_noise_density = 0.005;
+  o.noise.gyro_bias_random_walk = 5e-5;
+  return o;
+}
+
 Localizer::Localizer(MapSource* map, LocalizerOptions options)
     : map_(map), options_(options), odometry_(options.odometry) {}
 
@@ -239,9 +246,11 @@ void Localizer::SolveWindow() {
     // The gyro's yaw factor only over intervals the odometry still holds the samples of
     // (it keeps about 2 s): across a longer gap the odometry factor carries the yaw.
     if (s.timestamp_ns - p.timestamp_ns > kMaxYawFactorNs) continue;
+    // Its sigma holds the bias's uncertainty as well as the white noise: a consumer gyro's
+    // white noise is so small that an unlearned bias would otherwise hold the window.
     const PreintegratedMotion pre = odometry_.Preintegrated(p.timestamp_ns, s.timestamp_ns);
-    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), pre.delta.yaw(),
-                 std::sqrt(std::max(pre.covariance(2, 2), 1e-8)));
+    const double var = pre.CovarianceWithBias(odometry_.gyro_bias_variance())(2, 2);
+    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), pre.delta.yaw(), std::sqrt(std::max(var, 1e-8)));
   }
   graph.Optimize();
   for (size_t i = 0; i < window_.size(); ++i) window_[i].world_pose = graph.node(static_cast<int>(i));

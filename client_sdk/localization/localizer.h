@@ -35,8 +35,16 @@ namespace lessmap {
 enum class LocalizationStatus { kInitializing, kLocalized, kOdometryOnly, kLost };
 const char* LocalizationStatusName(LocalizationStatus s);
 
+// The gyro model of the localizer's odometry: ten times a consumer part's white noise
+// (0.005 rad/s/sqrt(Hz), bias walk 5e-5), not PreintegrationNoise's data-sheet default. With
+// the data-sheet model the fleet's explorer carried a 4-6 m, 0.2 rad error through the
+// unmapped aisle and relocalized on another slot row 17 m off, and that one drive moved the
+// fleet's map alignment 3 m (tests/bench/RESULTS.md, fleet, session 8). Mapping
+// (MapBuilder) and the calibration use the data-sheet model.
+OdometryOptions LocalizerOdometryOptions();
+
 struct LocalizerOptions {
-  OdometryOptions odometry;
+  OdometryOptions odometry = LocalizerOdometryOptions();
   RegistrationOptions registration;  // frame to map
   // Map around the predicted pose.
   double map_radius_m = 16.0;

@@ -208,8 +208,8 @@ TEST(Localizer, CarriesTheHeadingThroughAnUnmappedStretchAndLocalizesAgain) {
   EXPECT_LT(max_after, 0.05);
 }
 
-// A gyro as noisy as the simulator's (0.005 rad/s/sqrt(Hz): 0.0029 rad/s over one 3 s
-// baseline) and a map without a hole: 40 s of fixes learn the bias, and the filter's own sigma
+// A noisy gyro (0.005 rad/s/sqrt(Hz), ten times a consumer part: 0.0029 rad/s over one 3 s
+// baseline), the localizer told so, and a map without a hole: 40 s of fixes learn the bias, and the filter's own sigma
 // covers its error. Measurements weighed by the fixes' yaw variance alone (0.001 rad/s) made
 // it overconfident, and its 3-sigma gate then refused the measurements that would have
 // corrected it: in the fleet a 0.004 rad/s bias was held at 0.0074.
@@ -217,8 +217,10 @@ TEST(Localizer, LearnsTheGyroBiasFromNoisyRatesWithAnHonestSigma) {
   static const std::vector<LineFeature> world = WorldEdges();
   for (uint32_t seed = 1; seed <= 5; ++seed) {
     const double bias = 0.004;
-    const DriveResult d = Drive(LocalizerOptions{}, bias, world, MapWithHole(world, 0.0, 0.0), SE2(2.3, 0.2, 0.02),
-                                122.0, 0.005, seed);
+    LocalizerOptions o;
+    o.odometry.noise.gyro_noise_density = 0.005;
+    const DriveResult d = Drive(o, bias, world, MapWithHole(world, 0.0, 0.0), SE2(2.3, 0.2, 0.02), 122.0,
+                                o.odometry.noise.gyro_noise_density, seed);
     SCOPED_TRACE(testing::Message() << "seed " << seed << ": bias " << d.gyro_bias << " sigma " << d.gyro_bias_sigma);
     EXPECT_LT(std::abs(d.gyro_bias - bias), 3.0 * d.gyro_bias_sigma);
     EXPECT_LT(std::abs(d.gyro_bias - bias), 0.0015) << "13 baselines of 0.0029 rad/s each";

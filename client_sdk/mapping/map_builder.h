@@ -53,19 +53,17 @@ struct MapBuilderOptions {
   // the graph, locally accurate), so a slot row's ends and crossings disambiguate the match.
   int loop_submap_keyframes = 3;
   // Gyro factors over keyframes longer than the odometry's 2 s sample buffer integrate their
-  // whole interval (the odometry retains the samples since the last node). Off by default:
-  // see tests/bench/RESULTS.md (mapping, issue 4) for why the fleet's short first visit
-  // does not take it yet.
-  bool gyro_factor_whole_interval = false;
-  // Gyro factors' sigma also holds the bias's uncertainty over their interval (with the bias
-  // from standstills, the default of OdometryOptions and `lessmap map`: ATE after loops
-  // <= 0.2 % on every preset and on unseen worlds, tests/bench/RESULTS.md, mapping).
+  // whole interval (the odometry retains the samples since the last node): a truncated yaw
+  // with the sigma of a consumer gyro would hold the graph to a wrong heading.
+  bool gyro_factor_whole_interval = true;
+  // The bias estimate's error as a state of the graph, one per span in which the odometry
+  // held one estimate (a standstill starts a new one), prior sigma the odometry's bias sigma
+  // then. The gyro factors of a span share it (their error is common, not independent);
+  // their sigma is the white noise. tests/bench/RESULTS.md, mapping (session 8).
+  bool gyro_bias_states = true;
+  // Without bias states: the gyro factors' sigma also holds the bias's uncertainty over
+  // their interval, each factor on its own.
   bool gyro_factor_bias_sigma = true;
-  // Instead: the bias estimate's error as a state of the graph, one per span in which the
-  // odometry held one estimate (a standstill starts a new one), prior sigma the odometry's
-  // bias sigma then. The gyro factors of a span share it; their sigma is the white noise.
-  // Off by default: tests/bench/RESULTS.md (mapping, session 7).
-  bool gyro_bias_states = false;
   AlignmentSearchOptions loop_search;
   RegistrationOptions loop_registration;  // defaults widened in the constructor
   // Pose graph.

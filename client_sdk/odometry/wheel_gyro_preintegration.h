@@ -14,8 +14,9 @@
 namespace lessmap {
 
 struct PreintegrationNoise {
-  double gyro_noise_density = 0.005;   // rad/s/sqrt(Hz), white noise of the yaw rate
-  double gyro_bias_random_walk = 5e-5;  // rad/s^2/sqrt(Hz)
+  // The gyro's data-sheet figures with margin (consumer MEMS; the simulator's sim::ImuConfig).
+  double gyro_noise_density = 5e-4;    // rad/s/sqrt(Hz), white noise of the yaw rate
+  double gyro_bias_random_walk = 1e-5;  // rad/s^2/sqrt(Hz)
   double wheel_speed_sigma_mps = 0.02;  // per-sample noise of one wheel
   double wheel_scale_sigma = 0.005;     // unknown scale factor of the wheel speed
   double lateral_slip_sigma_mps = 0.02; // side slip the planar model cannot see

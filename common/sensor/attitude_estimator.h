@@ -17,10 +17,10 @@
 // the gap between its forward force and the wheels' acceleration (the filter carries the
 // forward speed, which the wheels measure; median of four per-wheel estimates of the
 // rear-axle speed, so one slipping wheel does not move it), roll as its lateral force minus
-// the known centripetal acceleration v * yaw rate. The oscillator prior is what makes a
-// consumer gyro usable here: its angle random walk (0.3 deg/sqrt(s) at 0.005 rad/s/sqrt(Hz))
-// is as large as the wobble, so plain integration corrected toward the noisy accelerometer
-// (a complementary filter) cannot track a tenth of a degree.
+// the known centripetal acceleration v * yaw rate. The oscillator prior was what made a noisy
+// gyro usable (angle random walk 0.3 deg/sqrt(s) at 0.005 rad/s/sqrt(Hz), as large as the
+// wobble); with a consumer part (5e-4, 0.03 deg/sqrt(s)) the gyro tracks the wobble and the
+// prior holds the slow equilibrium against the accelerometer's noise.
 //
 // Causal (every estimate uses samples up to its time only), so the online SDK and offline
 // tools share one engine. Thread-compatible: one estimator per vehicle stream.
@@ -44,8 +44,8 @@ struct BodyAttitude {
 
 struct AttitudeEstimatorOptions {
   // Sensor noise (white, per sqrt(Hz)) the filter assumes; defaults are consumer MEMS grade.
-  double gyro_noise_density = 0.005;       // rad/s/sqrt(Hz)
-  double gyro_bias_random_walk = 1e-4;     // rad/s^2/sqrt(Hz)
+  double gyro_noise_density = 5e-4;        // rad/s/sqrt(Hz)
+  double gyro_bias_random_walk = 2e-5;     // rad/s^2/sqrt(Hz)
   double gyro_bias_init_sigma = 0.005;     // rad/s
   double accel_noise_density = 0.05;       // m/s^2/sqrt(Hz)
   double accel_bias_random_walk = 2e-3;    // m/s^3/sqrt(Hz)

@@ -20,9 +20,12 @@ inline constexpr double kGravityMps2 = 9.80665;
 
 struct ImuConfig {
   double rate_hz = 100;
-  // Gyro, rad/s.
-  double gyro_noise_density = 0.005;      // rad/s/sqrt(Hz)
-  double gyro_bias_random_walk = 5e-5;    // rad/s^2/sqrt(Hz)
+  // Gyro, rad/s. Consumer MEMS grade with margin: data sheets give 1.7-2.4e-4 rad/s/sqrt(Hz)
+  // (MPU-9250 0.01, BMI088 0.014 deg/s/sqrt(Hz)); twice that for vibration on a car. The
+  // bias random walk is a bias instability of a few deg/h. (Until session 8: 0.005 and 5e-5,
+  // 10-70 times a data sheet; tests/bench/RESULTS.md, mapping.)
+  double gyro_noise_density = 5e-4;       // rad/s/sqrt(Hz)
+  double gyro_bias_random_walk = 1e-5;    // rad/s^2/sqrt(Hz)
   double gyro_bias_init_sigma = 0.002;    // rad/s
   // Accelerometer, m/s^2.
   double accel_noise_density = 0.05;      // m/s^2/sqrt(Hz)

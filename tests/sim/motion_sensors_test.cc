@@ -78,8 +78,8 @@ TEST(SimulateImuTest, NoiseStatisticsMatchConfiguration) {
   }
   // White noise: discrete sigma = density * sqrt(rate). Relative standard error of this
   // estimate over 4.3 M differences is ~0.1 %; 3 % leaves room without hiding a mistake.
-  EXPECT_NEAR(gyro_white, c.gyro_noise_density * std::sqrt(c.rate_hz), 0.03 * 0.05);
-  EXPECT_NEAR(accel_white, c.accel_noise_density * std::sqrt(c.rate_hz), 0.03 * 0.5);
+  EXPECT_NEAR(gyro_white, c.gyro_noise_density * std::sqrt(c.rate_hz), 0.03 * c.gyro_noise_density * std::sqrt(c.rate_hz));
+  EXPECT_NEAR(accel_white, c.accel_noise_density * std::sqrt(c.rate_hz), 0.03 * c.accel_noise_density * std::sqrt(c.rate_hz));
   // Bias random walk from the Allan variance at tau = 600 s: AVAR = sigma_d^2 / n + q^2 tau / 3.
   // 23 window pairs x 3 axes give ~20 % standard error on AVAR, ~10 % on q: allow 35 %.
   auto q_hat = [&](double avar, double white) {
@@ -92,10 +92,10 @@ TEST(SimulateImuTest, NoiseStatisticsMatchConfiguration) {
   double inc2 = 0;
   for (size_t k = 1; k < bias.size(); ++k) inc2 += (bias[k] - bias[k - 1]).squaredNorm();
   EXPECT_NEAR(std::sqrt(inc2 / (3.0 * (bias.size() - 1))),
-              c.gyro_bias_random_walk * std::sqrt(1.0 / c.rate_hz), 0.01 * 5e-6);
+              c.gyro_bias_random_walk * std::sqrt(1.0 / c.rate_hz), 0.01 * c.gyro_bias_random_walk * std::sqrt(1.0 / c.rate_hz));
   Vector3d mean_resid = Vector3d::Zero();
   for (size_t k = 0; k < imu.size(); ++k) mean_resid += (imu[k].gyro_radps - bias[k]) / imu.size();
-  EXPECT_LT(mean_resid.norm(), 5 * 0.05 / std::sqrt(imu.size()));
+  EXPECT_LT(mean_resid.norm(), 5 * c.gyro_noise_density * std::sqrt(c.rate_hz) / std::sqrt(imu.size()));
 }
 
 TEST(SimulateImuTest, InitialBiasSpreadMatchesConfiguration) {
