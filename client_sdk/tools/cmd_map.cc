@@ -34,8 +34,8 @@ struct MapArgs {
   std::string odometry_yaw = "registration";
   // Gyro bias: from standstills only (default), which keeps the graph's gyro factors
   // independent of the registration, so they hold the heading where registration drifts
-  // (dusk), their sigma widened by the bias's uncertainty (MapBuilderOptions); or also learned
-  // from the registered yaw while moving. tests/bench/RESULTS.md, mapping.
+  // (dusk), with the bias's error as graph states (MapBuilderOptions); or also learned from
+  // the registered yaw while moving. tests/bench/RESULTS.md, mapping.
   std::string gyro_bias = "standstill";
   FrontEndFlags fe;
   std::string features_cache;

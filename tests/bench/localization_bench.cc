@@ -182,9 +182,10 @@ int Main(int argc, char** argv) {
   // the baseline gets an identical one fed the same samples).
   const SE2 gt0 = loc.gt.front();
   const SE2 hint(gt0.translation() + Eigen::Vector2d(off[0], off[1]), gt0.yaw() + off[2] * M_PI / 180.0);
-  Localizer ours(source.get());
+  const LocalizerOptions options;
+  Localizer ours(source.get(), options);
   ours.SetInitialHint(hint);
-  Odometry odometry;
+  Odometry odometry(options.odometry);
   GridMapLocalizer baseline(&grid);
   baseline.SetInitialHint(hint);
   Run ours_run, grid_run, grid_same;  // grid_same: the baseline on the frames ours reports
