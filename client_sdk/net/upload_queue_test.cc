@@ -176,6 +176,10 @@ TEST(UploadQueue, PendingUploadsSurviveRestartWithTheirIds) {
   auto id = (*q)->Enqueue(Batch(9));
   ASSERT_TRUE(id.ok());
   EXPECT_EQ(std::count(ids.begin(), ids.end(), *id), 0);
+  // The sender is running: let it deliver and stop it before the directory goes (removing it
+  // under a sending queue raced with the sender deleting the acked file).
+  ASSERT_TRUE((*q)->Flush(milliseconds(5000)));
+  q->reset();
   std::filesystem::remove_all(dir);
 }
 
