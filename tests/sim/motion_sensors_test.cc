@@ -78,8 +78,10 @@ TEST(SimulateImuTest, NoiseStatisticsMatchConfiguration) {
   }
   // White noise: discrete sigma = density * sqrt(rate). Relative standard error of this
   // estimate over 4.3 M differences is ~0.1 %; 3 % leaves room without hiding a mistake.
-  EXPECT_NEAR(gyro_white, c.gyro_noise_density * std::sqrt(c.rate_hz), 0.03 * c.gyro_noise_density * std::sqrt(c.rate_hz));
-  EXPECT_NEAR(accel_white, c.accel_noise_density * std::sqrt(c.rate_hz), 0.03 * c.accel_noise_density * std::sqrt(c.rate_hz));
+  const double gyro_sd = c.gyro_noise_density * std::sqrt(c.rate_hz);
+  const double accel_sd = c.accel_noise_density * std::sqrt(c.rate_hz);
+  EXPECT_NEAR(gyro_white, gyro_sd, 0.03 * gyro_sd);
+  EXPECT_NEAR(accel_white, accel_sd, 0.03 * accel_sd);
   // Bias random walk from the Allan variance at tau = 600 s: AVAR = sigma_d^2 / n + q^2 tau / 3.
   // 23 window pairs x 3 axes give ~20 % standard error on AVAR, ~10 % on q: allow 35 %.
   auto q_hat = [&](double avar, double white) {
@@ -91,11 +93,11 @@ TEST(SimulateImuTest, NoiseStatisticsMatchConfiguration) {
   // The reported bias is the one in the data: per-step increments have sigma rw * sqrt(dt).
   double inc2 = 0;
   for (size_t k = 1; k < bias.size(); ++k) inc2 += (bias[k] - bias[k - 1]).squaredNorm();
-  EXPECT_NEAR(std::sqrt(inc2 / (3.0 * (bias.size() - 1))),
-              c.gyro_bias_random_walk * std::sqrt(1.0 / c.rate_hz), 0.01 * c.gyro_bias_random_walk * std::sqrt(1.0 / c.rate_hz));
+  const double bias_step_sd = c.gyro_bias_random_walk * std::sqrt(1.0 / c.rate_hz);
+  EXPECT_NEAR(std::sqrt(inc2 / (3.0 * (bias.size() - 1))), bias_step_sd, 0.01 * bias_step_sd);
   Vector3d mean_resid = Vector3d::Zero();
   for (size_t k = 0; k < imu.size(); ++k) mean_resid += (imu[k].gyro_radps - bias[k]) / imu.size();
-  EXPECT_LT(mean_resid.norm(), 5 * c.gyro_noise_density * std::sqrt(c.rate_hz) / std::sqrt(imu.size()));
+  EXPECT_LT(mean_resid.norm(), 5 * gyro_sd / std::sqrt(imu.size()));
 }
 
 TEST(SimulateImuTest, InitialBiasSpreadMatchesConfiguration) {
