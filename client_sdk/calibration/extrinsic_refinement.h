@@ -70,8 +70,12 @@ struct ExtrinsicRefinementOptions {
   // Frame selection (SelectCalibrationFrames): skip standstills, keep steady driving. The
   // body leans in turns (~0.3 deg per m/s^2 of lateral acceleration) and pitches when braking;
   // the ground model has no per-frame tilt, so those frames would bend the cameras instead.
+  // Frames 0.5 m apart: 150 of them span 75 m or more of driving, so the correction rests on
+  // many markings, not on the few of the first 40 m (0.1 m apart). On seven simulated worlds
+  // the refined rig's mean ground error fell from 3.5 to 2.6 cm (tests/bench/RESULTS.md,
+  // extrinsic self-calibration, session 9).
   int max_frames = 150;
-  double min_frame_motion_m = 0.1;  // rear-axle travel since the last selected frame
+  double min_frame_motion_m = 0.5;  // rear-axle travel since the last selected frame
   double max_lateral_accel_mps2 = 0.3;       // |speed * yaw rate| within the window
   double max_longitudinal_accel_mps2 = 0.3;  // |d speed / dt| within the window
   double steady_window_s = 0.5;              // +- around the frame (the lean lags)

@@ -23,13 +23,6 @@ const char* LocalizationStatusName(LocalizationStatus s) {
   return "?";
 }
 
-OdometryOptions LocalizerOdometryOptions() {
-  OdometryOptions o;
-  o.noise.gyro_noise_density = 0.005;
-  o.noise.gyro_bias_random_walk = 5e-5;
-  return o;
-}
-
 Localizer::Localizer(MapSource* map, LocalizerOptions options)
     : map_(map), options_(options), odometry_(options.odometry) {}
 
@@ -237,20 +230,12 @@ void Localizer::SolveWindow() {
     if (s.fixed) graph.SetConstant(static_cast<int>(i));
     if (s.has_fix) graph.AddPrior(static_cast<int>(i), s.fix, s.fix_covariance);
     if (i == 0) continue;
-    const State& p = window_[i - 1];
     const SE2& rel = s.motion_from_prev;
     const double d = std::max(0.02, s.path_from_prev_m);
     const double st = options_.odometry_sigma_per_m * d, sy = options_.odometry_yaw_sigma_per_m * d + 1e-4;
     graph.AddOdometry(static_cast<int>(i) - 1, static_cast<int>(i), rel,
                       Eigen::Vector3d(st * st, st * st, sy * sy).asDiagonal());
-    // The gyro's yaw factor only over intervals the odometry still holds the samples of
-    // (it keeps about 2 s): across a longer gap the odometry factor carries the yaw.
-    if (s.timestamp_ns - p.timestamp_ns > kMaxYawFactorNs) continue;
-    // Its sigma holds the bias's uncertainty as well as the white noise: a consumer gyro's
-    // white noise is so small that an unlearned bias would otherwise hold the window.
-    const PreintegratedMotion pre = odometry_.Preintegrated(p.timestamp_ns, s.timestamp_ns);
-    const double var = pre.CovarianceWithBias(odometry_.gyro_bias_variance())(2, 2);
-    graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), pre.delta.yaw(), std::sqrt(std::max(var, 1e-8)));
+    if (s.has_gyro_yaw) graph.AddYaw(static_cast<int>(i) - 1, static_cast<int>(i), s.gyro_yaw_from_prev, s.gyro_yaw_sigma);
   }
   graph.Optimize();
   for (size_t i = 0; i < window_.size(); ++i) window_[i].world_pose = graph.node(static_cast<int>(i));
@@ -324,6 +309,18 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     s.motion_from_prev = window_.back().motion_from_prev * rel;
     s.path_from_prev_m += window_.back().path_from_prev_m;
     window_.pop_back();
+  }
+  // The gyro's yaw since the previous state, integrated now while the odometry still holds
+  // the samples (it keeps about 2 s), and only over intervals it holds: across a longer gap
+  // the odometry factor carries the yaw. Its sigma holds the bias's uncertainty as well as the
+  // white noise: a consumer gyro's white noise is so small that an unlearned bias would
+  // otherwise hold the window.
+  if (!window_.empty() && s.timestamp_ns - window_.back().timestamp_ns <= kMaxYawFactorNs) {
+    const PreintegratedMotion pre = odometry_.Preintegrated(window_.back().timestamp_ns, s.timestamp_ns);
+    const double var = pre.CovarianceWithBias(odometry_.gyro_bias_variance())(2, 2);
+    s.has_gyro_yaw = true;
+    s.gyro_yaw_from_prev = pre.delta.yaw();
+    s.gyro_yaw_sigma = std::sqrt(std::max(var, 1e-8));
   }
   window_.push_back(s);
   int fixes = 0;

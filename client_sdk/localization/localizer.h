@@ -35,16 +35,8 @@ namespace lessmap {
 enum class LocalizationStatus { kInitializing, kLocalized, kOdometryOnly, kLost };
 const char* LocalizationStatusName(LocalizationStatus s);
 
-// The gyro model of the localizer's odometry: ten times a consumer part's white noise
-// (0.005 rad/s/sqrt(Hz), bias walk 5e-5), not PreintegrationNoise's data-sheet default. With
-// the data-sheet model the fleet's explorer carried a 4-6 m, 0.2 rad error through the
-// unmapped aisle and relocalized on another slot row 17 m off, and that one drive moved the
-// fleet's map alignment 3 m (tests/bench/RESULTS.md, fleet, session 8). Mapping
-// (MapBuilder) and the calibration use the data-sheet model.
-OdometryOptions LocalizerOdometryOptions();
-
 struct LocalizerOptions {
-  OdometryOptions odometry = LocalizerOdometryOptions();
+  OdometryOptions odometry;
   RegistrationOptions registration;  // frame to map
   // Map around the predicted pose.
   double map_radius_m = 16.0;
@@ -93,8 +85,9 @@ struct LocalizerOptions {
   // Gyro bias from the map fixes: fixes at least `yaw_rate_baseline_s` apart give one
   // measurement of the odometry's bias filter (its prior and random walk are the odometry's).
   // Its variance holds both fixes' yaw variance and the gyro's own white noise integrated
-  // over the baseline (`odometry.noise.gyro_noise_density`), which dominates: 3 s of a
-  // 0.005 rad/s/sqrt(Hz) gyro leave 0.0029 rad/s.
+  // over the baseline (`odometry.noise.gyro_noise_density`): with a consumer gyro
+  // (5e-4 rad/s/sqrt(Hz), 0.0003 rad/s over 3 s) the fixes' yaw floor dominates
+  // (min_localization_sigma: 0.0009 rad/s over 3 s).
   bool yaw_rate_from_fixes = true;
   double yaw_rate_baseline_s = 3.0;
   // Relocalization after this far without a valid fix: every `relocalize_every` frames a
@@ -150,6 +143,11 @@ class Localizer {
     // rate: across a gap of invalid frames it is their composition) and the path length.
     SE2 motion_from_prev;
     double path_from_prev_m = 0.0;
+    // The gyro's yaw from the previous state and its sigma, integrated when this state was
+    // added (the odometry keeps its samples for about 2 s only; a window solve seconds later
+    // must not integrate them again from a buffer that no longer covers the interval).
+    bool has_gyro_yaw = false;
+    double gyro_yaw_from_prev = 0.0, gyro_yaw_sigma = 0.0;
   };
 
   absl::Status RefreshMap(const Eigen::Vector2d& center);

@@ -7,6 +7,7 @@
 #include "client_sdk/localization/localizer.h"
 
 #include <cmath>
+#include <functional>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -112,11 +113,13 @@ struct DriveResult {
   double gyro_bias = 0.0, gyro_bias_sigma = 0.0;  // learned, at the end
 };
 
-// 3 m/s along y = 0 from x = 2 to `end_x`; frames at 10 Hz, IMU 100 Hz (gyro z = bias plus
-// white noise of `gyro_noise_density` rad/s/sqrt(Hz), seeded), wheels 50 Hz.
+// 3 m/s from (2, 0) heading +x for `end_x` - 2 metres: along y = 0, or with `curvature` [1/m]
+// at arc length s, turning. Frames at 10 Hz, IMU 100 Hz (gyro z = the turn rate plus bias
+// plus white noise of `gyro_noise_density` rad/s/sqrt(Hz), seeded), wheels 50 Hz. The truth
+// turns at each IMU sample's rate until the next, as the preintegration integrates it.
 DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::vector<LineFeature>& world,
                   std::vector<MapLine> map_lines, const SE2& hint, double end_x, double gyro_noise_density = 0.0,
-                  uint32_t seed = 1) {
+                  uint32_t seed = 1, const std::function<double(double)>& curvature = {}) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> gyro_noise(0.0, gyro_noise_density * std::sqrt(100.0));
   LinesMapSource map(std::move(map_lines));
@@ -124,14 +127,23 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::
   loc.SetInitialHint(hint);
   DriveResult out;
   const double v = 3.0;
-  const int64_t frame_ns = 100'000'000;
+  const int64_t frame_ns = 100'000'000, imu_ns = 10'000'000;
   int64_t imu_t = 0, wheel_t = 0;
+  double s_m = 0.0, yaw = 0.0;
+  Eigen::Vector2d xy(2.0, 0.0);
   for (int i = 0; 2.0 + i * 0.1 * v < end_x; ++i) {
     const int64_t t = static_cast<int64_t>(i) * frame_ns;
-    for (; imu_t <= t; imu_t += 10'000'000) {
+    for (; imu_t <= t; imu_t += imu_ns) {
+      if (imu_t > 0) {  // the truth from the previous sample to this one
+        const double rate = curvature ? curvature(s_m) * v : 0.0, dt = 1e-9 * imu_ns;
+        xy += v * dt * Eigen::Vector2d(std::cos(yaw + 0.5 * rate * dt), std::sin(yaw + 0.5 * rate * dt));
+        yaw += rate * dt;
+        s_m += v * dt;
+      }
       ImuSample s;
       s.timestamp_ns = imu_t;
-      s.gyro_radps = Eigen::Vector3d(0, 0, gyro_bias + (gyro_noise_density > 0 ? gyro_noise(rng) : 0.0));
+      const double rate = curvature ? curvature(s_m) * v : 0.0;
+      s.gyro_radps = Eigen::Vector3d(0, 0, rate + gyro_bias + (gyro_noise_density > 0 ? gyro_noise(rng) : 0.0));
       s.accel_mps2 = Eigen::Vector3d(0, 0, 9.80665);
       loc.AddImu(s);
     }
@@ -141,7 +153,7 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::
       s.speed_mps = {v, v, v, v};
       loc.AddWheel(s);
     }
-    const SE2 truth(2.0 + v * 0.1 * i, 0.0, 0.0);
+    const SE2 truth(xy.x(), xy.y(), yaw);
     auto r = loc.ProcessFrame(View(world, truth, t));
     EXPECT_TRUE(r.ok()) << r.status();
     if (!r.ok()) break;
@@ -206,6 +218,36 @@ TEST(Localizer, CarriesTheHeadingThroughAnUnmappedStretchAndLocalizesAgain) {
   EXPECT_NEAR(yaw_rate, 0.004, 0.0005) << "the odometry's gyro bias learned";
   EXPECT_GT(localized_after, 80);
   EXPECT_LT(max_after, 0.05);
+}
+
+// A turn in the unmapped stretch: the row is mapped up to x = 35, then the drive leaves it at
+// x = 40 in a 90 deg left turn (radius 15 m) and goes on north, unmapped. The gyro is a
+// consumer part's (the data-sheet model, the localizer told so). The window's gyro yaw
+// factors between its last fixes were once integrated again at every solve, from an
+// odometry buffer that no longer held their samples (it keeps 2 s): seconds into the turn
+// they read the turn's rate, and the window turned the carried heading by degrees.
+TEST(Localizer, CarriesTheHeadingThroughATurnWhereTheMapEnds) {
+  static const std::vector<LineFeature> world = WorldEdges();
+  LocalizerOptions o;
+  o.odometry.noise = PreintegrationNoise{};
+  const double radius = 15.0, turn_from = 38.0, turn_to = turn_from + 0.5 * M_PI * radius;
+  const DriveResult d = Drive(o, 0.0, world, MapWithHole(world, 35.0, 1e9), SE2(2.3, 0.2, 0.02), 2.0 + 80.0,
+                              o.odometry.noise.gyro_noise_density, 3,
+                              [&](double s) { return s >= turn_from && s < turn_to ? 1.0 / radius : 0.0; });
+  double max_yaw_error = 0.0;
+  int localized_before = 0, unmapped = 0;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const double s = 0.3 * static_cast<double>(i);
+    if (s > 6 && s < 30) localized_before += d.frames[i].status == LocalizationStatus::kLocalized;
+    if (s < 36) continue;
+    unmapped += d.frames[i].status != LocalizationStatus::kLocalized;
+    max_yaw_error = std::max(max_yaw_error, YawError(d.frames[i], d.truth[i]));
+  }
+  EXPECT_GT(localized_before, 70);
+  EXPECT_GT(unmapped, 130) << "no map after the turn";
+  EXPECT_NEAR(d.truth.back().yaw(), 0.5 * M_PI, 0.01) << "the drive this test needs";
+  // The gyro's own error over the 15 s: white noise 0.002 deg, the bias as learned in 12 s.
+  EXPECT_LT(max_yaw_error, 0.3 * M_PI / 180) << "heading carried through the turn";
 }
 
 // A noisy gyro (0.005 rad/s/sqrt(Hz), ten times a consumer part: 0.0029 rad/s over one 3 s

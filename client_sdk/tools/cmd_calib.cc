@@ -23,14 +23,13 @@ struct CalibArgs {
   std::string dataset;
   std::string out_dir;
   std::string json_path;
-  int frames = ExtrinsicRefinementOptions{}.max_frames;
   FrontEndFlags fe;
 };
 
 absl::Status RunCalib(const CalibArgs& a) {
   auto ds = Dataset::Open(a.dataset);
   if (!ds.ok()) return ds.status();
-  auto r = SelfCalibrate(*ds, a.fe, a.frames);
+  auto r = SelfCalibrate(*ds, a.fe);
   if (!r.ok()) return r.status();
   std::cout << CalibrationSummary(*r) << "\n";
   std::printf("%-8s %9s %28s %9s\n", "camera", "angle_deg", "rotation_vector_deg (camera)", "residuals");
@@ -137,7 +136,6 @@ void RegisterCalibCommands(CLI::App& app, CLI::App* eval) {
   cmd->add_option("dataset", args->dataset, "data set directory")->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--out", args->out_dir, "output calibration directory (rig.yaml + OCamCalib files)")
       ->required();
-  cmd->add_option("--frames", args->frames, "driving frames to use from the start")->check(CLI::Range(10, 2000));
   cmd->add_option("--json", args->json_path, "also write the result as JSON");
   AddFrontEndFlags(cmd, &args->fe);
   cmd->callback([args]() {

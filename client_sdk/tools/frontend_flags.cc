@@ -22,11 +22,14 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
                 "refine the camera rotations from the first driving frames (default on)");
   cmd->add_option("--calib-frames", flags->calib_frames, "frames for --self-calibrate")
       ->check(CLI::Range(10, 2000));
+  cmd->add_option("--calib-spacing", flags->calib_spacing_m,
+                  "least rear-axle travel between two --self-calibrate frames [m]")
+      ->check(CLI::Range(0.0, 5.0));
   cmd->add_flag("--imu-attitude,!--no-imu-attitude", flags->imu_attitude,
                 "project to the ground with the body pitch/roll estimated from the IMU and "
                 "wheels (default on)");
   cmd->add_flag("--calib-imu-attitude,!--no-calib-imu-attitude", flags->calib_imu_attitude,
-                "the same in the self-calibration's front end (default off)");
+                "the same in the self-calibration's front end (default on)");
 }
 
 namespace {
@@ -52,28 +55,22 @@ absl::StatusOr<FrontEnd> MakeFrontEndForRig(const Dataset& dataset, const Rig& r
 }  // namespace
 
 absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
-                                                        const FrontEndFlags& flags, int max_frames) {
-  auto fe = MakeFrontEndForRig(dataset, dataset.rig(), flags);
+                                                        const FrontEndFlags& flags) {
+  FrontEndFlags calib_flags = flags;
+  calib_flags.imu_attitude = flags.calib_imu_attitude;
+  auto fe = MakeFrontEndForRig(dataset, dataset.rig(), calib_flags);
   if (!fe.ok()) return fe.status();
   ExtrinsicRefinementOptions options;
-  options.max_frames = max_frames;
-  const std::vector<size_t> selected =
-      SelectCalibrationFrames(dataset.frame_timestamps(), dataset.imu(), dataset.wheel(), options);
-  std::vector<CalibrationFrame> frames;
-  frames.reserve(selected.size());
-  SensorCursor sensors(dataset);
-  for (size_t i : selected) {
-    auto images = LoadFrameImages(dataset, i);
-    if (!images.ok()) return images.status();
-    if (flags.calib_imu_attitude) sensors.FeedUntil(dataset.frame_timestamps()[i], *fe);
-    auto features = fe->Process(*images, dataset.frame_timestamps()[i]);
-    if (!features.ok()) return features.status();
-    frames.push_back(MakeCalibrationFrame(*features, fe->stitcher(), &fe->last_bev_label()));
-    if (frames.size() % 20 == 0)
-      std::cerr << "\rself-calibration: frame " << frames.size() << "/" << selected.size() << std::flush;
-  }
+  options.max_frames = flags.calib_frames;
+  options.min_frame_motion_m = flags.calib_spacing_m;
+  auto result = SelfCalibrateDrive(
+      dataset.rig(), *fe, dataset.frame_timestamps(), dataset.imu(), dataset.wheel(),
+      [&dataset](size_t i) { return LoadFrameImages(dataset, i); }, options,
+      [](size_t done, size_t total) {
+        if (done % 20 == 0) std::cerr << "\rself-calibration: frame " << done << "/" << total << std::flush;
+      });
   std::cerr << "\r";
-  return RefineExtrinsics(dataset.rig(), frames, dataset.imu(), dataset.wheel(), options);
+  return result;
 }
 
 std::string CalibrationSummary(const ExtrinsicRefinementResult& r) {
@@ -86,7 +83,7 @@ std::string CalibrationSummary(const ExtrinsicRefinementResult& r) {
 
 absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags) {
   if (!flags.self_calibrate) return MakeFrontEndForRig(dataset, dataset.rig(), flags);
-  auto calib = SelfCalibrate(dataset, flags, flags.calib_frames);
+  auto calib = SelfCalibrate(dataset, flags);
   if (!calib.ok()) return calib.status();
   std::cerr << CalibrationSummary(*calib) << "\n";
   return MakeFrontEndForRig(dataset, calib->rig, flags);

@@ -6,7 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include "absl/status/statusor.h"
-#include "client_sdk/calibration/extrinsic_refinement.h"
+#include "client_sdk/calibration/self_calibration.h"
 #include "common/frontend/front_end.h"
 #include "common/io/dataset.h"
 #include "common/io/sensor_cursor.h"
@@ -23,18 +23,19 @@ struct FrontEndFlags {
   // improve consistency.
   bool self_calibrate = true;
   int calib_frames = ExtrinsicRefinementOptions{}.max_frames;
+  double calib_spacing_m = ExtrinsicRefinementOptions{}.min_frame_motion_m;
   // Body pitch/roll from the data set's IMU and wheels in the projection to the ground
   // (FrontEnd::AddImu / AddWheel); off: the nominal level body.
   bool imu_attitude = true;
-  // The same inside the self-calibration's front end. Off by default: the calibration frames
-  // are the first driving frames, where the estimator's absolute level is still settling
-  // (its accelerometer-bias ambiguity), and that offset would enter the refined rig's common
-  // rotation, which the self-calibration cannot observe (tests/bench/RESULTS.md, front end).
-  bool calib_imu_attitude = false;
+  // The same inside the self-calibration's front end. On since the simulated gyro is
+  // consumer grade (session 8): the estimate's settling offset that once entered the refined
+  // rig is now smaller than the wobble it removes (tests/bench/RESULTS.md, extrinsic
+  // self-calibration, session 9).
+  bool calib_imu_attitude = true;
 };
 
 // Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate,
-// --calib-frames and --[no-]imu-attitude to `cmd`.
+// --calib-frames, --calib-spacing, --[no-]imu-attitude and --[no-]calib-imu-attitude to `cmd`.
 void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 
 // Builds the front end for the data set's calibration, refined first by SelfCalibrate()
@@ -43,11 +44,11 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 // with flags.imu_attitude off it ignores them.
 absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlags& flags);
 
-// Runs the front end with the written rig on up to `max_frames` driving frames from the start
-// of the data set (standstills skipped) and refines the camera rotations from them. Uses the
-// images, IMU and wheels only, never the ground truth.
+// Runs the front end with the written rig on up to flags.calib_frames driving frames from the
+// start of the data set (standstills skipped, at least flags.calib_spacing_m apart) and refines
+// the camera rotations from them. Uses the images, IMU and wheels only, never the ground truth.
 absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
-                                                        const FrontEndFlags& flags, int max_frames);
+                                                        const FrontEndFlags& flags);
 // One line: quality, consistency before/after, per-camera correction.
 std::string CalibrationSummary(const ExtrinsicRefinementResult& r);
 

@@ -1,9 +1,11 @@
-// Replays a data set's IMU and wheel samples in time order: FeedUntil(t, sink) hands every
+// Replays a drive's IMU and wheel samples in time order: FeedUntil(t, sink) hands every
 // sample up to `t` to sink.AddImu / sink.AddWheel (a FrontEnd, a MapBuilder, a Localizer, ...).
+// The samples (a data set's, or a simulated vehicle's) must outlive the cursor.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <vector>
 
 #include "common/io/dataset.h"
 
@@ -11,17 +13,18 @@ namespace lessmap {
 
 class SensorCursor {
  public:
-  explicit SensorCursor(const Dataset& dataset) : dataset_(dataset) {}
+  SensorCursor(const std::vector<ImuSample>& imu, const std::vector<WheelSample>& wheel)
+      : imu_(imu), wheel_(wheel) {}
+  explicit SensorCursor(const Dataset& dataset) : SensorCursor(dataset.imu(), dataset.wheel()) {}
   template <typename Sink>
   void FeedUntil(int64_t t_ns, Sink& sink) {
-    const auto& imu = dataset_.imu();
-    const auto& wheel = dataset_.wheel();
-    while (imu_i_ < imu.size() && imu[imu_i_].timestamp_ns <= t_ns) sink.AddImu(imu[imu_i_++]);
-    while (wheel_i_ < wheel.size() && wheel[wheel_i_].timestamp_ns <= t_ns) sink.AddWheel(wheel[wheel_i_++]);
+    while (imu_i_ < imu_.size() && imu_[imu_i_].timestamp_ns <= t_ns) sink.AddImu(imu_[imu_i_++]);
+    while (wheel_i_ < wheel_.size() && wheel_[wheel_i_].timestamp_ns <= t_ns) sink.AddWheel(wheel_[wheel_i_++]);
   }
 
  private:
-  const Dataset& dataset_;
+  const std::vector<ImuSample>& imu_;
+  const std::vector<WheelSample>& wheel_;
   size_t imu_i_ = 0, wheel_i_ = 0;
 };
 

@@ -18,7 +18,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client_sdk/calibration/extrinsic_refinement.h"
+#include "client_sdk/calibration/self_calibration.h"
 #include "client_sdk/net/server_map_source.h"
 #include "client_sdk/tools/map_render.h"
 #include "common/camera/rig.h"
@@ -352,8 +352,9 @@ absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::
     auto it = rigs_.find(vehicle_id);
     if (it != rigs_.end()) return it->second;
   }
-  // The front end with the written rig on the drive's steady frames (images, IMU and wheels
-  // only), then the joint refinement: the same recipe as `lessmap calib`.
+  // The front end with the written rig (projecting with the body attitude it estimates from
+  // the IMU and wheels) on the drive's steady frames, then the joint refinement: the recipe of
+  // `lessmap calib` (client_sdk/calibration/self_calibration.h).
   SegmenterOptions so;
   ASSIGN_OR_RETURN(std::unique_ptr<Segmenter> segmenter, CreateSegmenter(so));
   FrontEndOptions fo;
@@ -362,16 +363,11 @@ absl::StatusOr<Rig> FleetRunner::VehicleRig(const std::string& vehicle_id, sim::
   std::vector<int64_t> times;
   const int64_t n = o_.max_frames > 0 ? std::min<int64_t>(o_.max_frames, v.num_frames()) : v.num_frames();
   for (int64_t i = 0; i < n; ++i) times.push_back(v.frame_time_ns(i));
-  const ExtrinsicRefinementOptions options;
-  std::vector<CalibrationFrame> frames;
-  for (size_t i : SelectCalibrationFrames(times, v.imu(), v.wheels(), options)) {
-    const sim::SimFrame f = v.RenderFrame(static_cast<int64_t>(i));
-    // Level body, as `lessmap calib` by default: the attitude estimator's settling offset
-    // would enter the refined rig as a common rotation.
-    ASSIGN_OR_RETURN(FrameFeatures features, fe.Process(f.images, f.timestamp_ns));
-    frames.push_back(MakeCalibrationFrame(features, fe.stitcher(), &fe.last_bev_label()));
-  }
-  ASSIGN_OR_RETURN(ExtrinsicRefinementResult r, RefineExtrinsics(v.calibration(), frames, v.imu(), v.wheels(), options));
+  ASSIGN_OR_RETURN(ExtrinsicRefinementResult r,
+                   SelfCalibrateDrive(v.calibration(), fe, times, v.imu(), v.wheels(),
+                                      [&v](size_t i) -> absl::StatusOr<std::vector<cv::Mat>> {
+                                        return v.RenderFrame(static_cast<int64_t>(i)).images;
+                                      }));
   Progress(absl::StrCat(vehicle_id, ": self-calibration ", CalibrationQualityName(r.quality), ": ", r.message));
   std::lock_guard<std::mutex> lock(rigs_mu_);
   rigs_[vehicle_id] = r.rig;

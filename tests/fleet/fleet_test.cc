@@ -22,6 +22,9 @@ TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
   server.Start();
   o.rounds = 2;
   o.repaint_round = 0;
+  // The written rigs: this test is about the map, the cache and the uploads, and its 40 m
+  // drives are half the 75 m of steady driving the self-calibration selects its frames from.
+  o.self_calibrate = false;
   // 40 m of one aisle: its markings across the aisle (an arrow, slot ends) come into view
   // after 25-30 m, and until then the start-up cannot know where along the aisle it is.
   o.max_frames = 160;
