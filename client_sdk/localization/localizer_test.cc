@@ -246,7 +246,7 @@ TEST(Localizer, CarriesTheHeadingThroughATurnWhereTheMapEnds) {
   EXPECT_GT(localized_before, 70);
   EXPECT_GT(unmapped, 130) << "no map after the turn";
   EXPECT_NEAR(d.truth.back().yaw(), 0.5 * M_PI, 0.01) << "the drive this test needs";
-  // The gyro's own error over the 15 s: white noise 0.002 deg, the bias as learned in 12 s.
+  // The gyro's own error over the 15 s unmapped: white noise 0.11 deg (5e-4 rad/s/sqrt(Hz)).
   EXPECT_LT(max_yaw_error, 0.3 * M_PI / 180) << "heading carried through the turn";
 }
 
