@@ -130,19 +130,20 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::
   const int64_t frame_ns = 100'000'000, imu_ns = 10'000'000;
   int64_t imu_t = 0, wheel_t = 0;
   double s_m = 0.0, yaw = 0.0;
+  double rate = 0.0;  // the last IMU sample's turn rate, held until the next
   Eigen::Vector2d xy(2.0, 0.0);
   for (int i = 0; 2.0 + i * 0.1 * v < end_x; ++i) {
     const int64_t t = static_cast<int64_t>(i) * frame_ns;
     for (; imu_t <= t; imu_t += imu_ns) {
       if (imu_t > 0) {  // the truth from the previous sample to this one
-        const double rate = curvature ? curvature(s_m) * v : 0.0, dt = 1e-9 * imu_ns;
+        const double dt = 1e-9 * imu_ns;
         xy += v * dt * Eigen::Vector2d(std::cos(yaw + 0.5 * rate * dt), std::sin(yaw + 0.5 * rate * dt));
         yaw += rate * dt;
         s_m += v * dt;
       }
+      rate = curvature ? curvature(s_m) * v : 0.0;
       ImuSample s;
       s.timestamp_ns = imu_t;
-      const double rate = curvature ? curvature(s_m) * v : 0.0;
       s.gyro_radps = Eigen::Vector3d(0, 0, rate + gyro_bias + (gyro_noise_density > 0 ? gyro_noise(rng) : 0.0));
       s.accel_mps2 = Eigen::Vector3d(0, 0, 9.80665);
       loc.AddImu(s);
