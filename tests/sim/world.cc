@@ -72,15 +72,36 @@ void PaintMarking(World* w, const Marking& m, uint64_t seed, double ground_mean)
                                           static_cast<int>(std::ceil(y1)) + 3)) &
                        full;
   if (roi.empty()) return;
+  // Label: the pixel's centre is inside the polygon. Paint coverage: the fraction of a
+  // kCoverageSamples^2 grid of sample points inside, so a paint edge lies where the polygon
+  // says (cv::fillPoly draws the outline too: LINE_8 is up to a pixel fat, LINE_AA 0.5-0.7 px
+  // fat on every side, i.e. 1.0-1.4 cm at 2 cm per pixel).
+  std::vector<Eigen::Vector2d> ring;
+  for (const auto& p : px) ring.emplace_back(p.x - roi.x, p.y - roi.y);
+  // Candidates: OpenCV's fat fill grown by a pixel holds every pixel the polygon touches.
   std::vector<cv::Point> pts;
-  for (const auto& p : px)
-    pts.emplace_back(static_cast<int>(std::lround((p.x - roi.x) * kShiftScale)),
-                     static_cast<int>(std::lround((p.y - roi.y) * kShiftScale)));
+  for (const auto& p : ring)
+    pts.emplace_back(static_cast<int>(std::lround(p.x() * kShiftScale)),
+                     static_cast<int>(std::lround(p.y() * kShiftScale)));
   const cv::Point* poly[] = {pts.data()};
   const int npts[] = {static_cast<int>(pts.size())};
+  cv::Mat candidate = cv::Mat::zeros(roi.size(), CV_8U);
+  cv::fillPoly(candidate, poly, npts, 1, cv::Scalar(255), cv::LINE_8, kShift);
+  cv::dilate(candidate, candidate, cv::Mat());
   cv::Mat inside = cv::Mat::zeros(roi.size(), CV_8U), cover = cv::Mat::zeros(roi.size(), CV_8U);
-  cv::fillPoly(inside, poly, npts, 1, cv::Scalar(255), cv::LINE_8, kShift);
-  cv::fillPoly(cover, poly, npts, 1, cv::Scalar(255), cv::LINE_AA, kShift);
+  constexpr int kCoverageSamples = 4;
+  for (int r = 0; r < roi.height; ++r)
+    for (int c = 0; c < roi.width; ++c) {
+      if (!candidate.at<uint8_t>(r, c)) continue;
+      if (PointInPolygon(ring, Eigen::Vector2d(c, r))) inside.at<uint8_t>(r, c) = 255;
+      int n = 0;
+      for (int i = 0; i < kCoverageSamples; ++i)
+        for (int j = 0; j < kCoverageSamples; ++j)
+          n += PointInPolygon(ring, Eigen::Vector2d(c - 0.5 + (j + 0.5) / kCoverageSamples,
+                                                    r - 0.5 + (i + 0.5) / kCoverageSamples));
+      cover.at<uint8_t>(r, c) =
+          static_cast<uint8_t>(std::lround(255.0 * n / (kCoverageSamples * kCoverageSamples)));
+    }
 
   // Worn paint: erase patches of ~12 cm grain; the erased fraction equals the wear.
   cv::Mat keep(roi.size(), CV_8U, cv::Scalar(1));

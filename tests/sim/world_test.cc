@@ -125,6 +125,56 @@ TEST(RasterizeWorldTest, WornPaintErasedConsistentlyInLabelsAndAlbedo) {
   }
 }
 
+// The paint's edge lies where the polygon says: across a stripe 10.3 px wide, set at a
+// quarter-pixel offset and tilted, the paint's coverage integrates to its true width and the
+// label covers the pixels whose centres are inside (OpenCV's anti-aliased fill, used before,
+// painted this stripe 1.1 px too wide).
+TEST(RasterizeWorldTest, PaintCoverageMatchesThePolygonsWidth) {
+  World w;
+  w.bounds = Eigen::AlignedBox2d(Vector2d(0, 0), Vector2d(6, 3));
+  w.raster_mpp = 0.02;
+  w.stain_density_per_100m2 = 0.0;
+  Marking m;
+  m.id = 1;
+  m.colour = Label::kWhitePaint;
+  const double width = 0.206;  // 10.3 px
+  m.polygon = {{1.005, 1.0}, {5.005, 1.03}, {5.005, 1.03 + width}, {1.005, 1.0 + width}};
+  w.markings.push_back(m);
+  ASSERT_TRUE(RasterizeWorld(&w, 5).ok());
+  World bare = w;
+  bare.markings.clear();
+  ASSERT_TRUE(RasterizeWorld(&bare, 5).ok());
+  // Green channel: painted = ground + a * (K - X) with X = ground - 0.3 * mean(ground BGR)
+  // (paint takes 30 % of the texture) and K constant per marking; K from the stripe's middle.
+  auto x_of = [&](int r, int c) {
+    const cv::Vec3b g = bare.albedo.at<cv::Vec3b>(r, c);
+    return g[1] - 0.3 * (g[0] + g[1] + g[2]) / 3.0;
+  };
+  auto diff = [&](int r, int c) {
+    return static_cast<double>(w.albedo.at<cv::Vec3b>(r, c)[1]) - bare.albedo.at<cv::Vec3b>(r, c)[1];
+  };
+  const int c_mid = static_cast<int>(3.0 / w.raster_mpp);
+  std::vector<double> widths;
+  for (int c = c_mid - 40; c <= c_mid + 40; c += 10) {
+    const double y_low = 1.0 + 0.03 * (PixelCentre(w, c, 0).x() - 1.005) / 4.0;
+    const int r_in = static_cast<int>((y_low + 0.5 * width) / w.raster_mpp);
+    double k = 0.0;
+    for (int r = r_in - 3; r <= r_in + 3; ++r) k += (diff(r, c) + x_of(r, c)) / 7.0;
+    double covered = 0.0;
+    int labelled = 0, centres_inside = 0;
+    for (int r = r_in - 12; r <= r_in + 12; ++r) {
+      covered += diff(r, c) / (k - x_of(r, c));
+      labelled += w.labels.at<uint8_t>(r, c) == static_cast<uint8_t>(Label::kWhitePaint);
+      centres_inside += PointInPolygon(w.markings[0].polygon, PixelCentre(w, c, r));
+    }
+    widths.push_back(covered * w.raster_mpp);
+    EXPECT_NEAR(widths.back(), width, 0.006) << "column " << c;  // one textured pixel: 0.2 px
+    EXPECT_EQ(labelled, centres_inside) << "column " << c;
+  }
+  std::nth_element(widths.begin(), widths.begin() + widths.size() / 2, widths.end());
+  EXPECT_NEAR(widths[widths.size() / 2], width, 0.002);  // the old fill: 0.228 m
+}
+
 TEST(RasterizeWorldTest, StainsDarkenAlbedoButNeverLabels) {
   World w;
   w.bounds = Eigen::AlignedBox2d(Vector2d(0, 0), Vector2d(20, 20));
