@@ -89,6 +89,9 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   std::printf("  %-44s %9.2f%%\n", "precision (line length within 3 cm, normal ok)", 100 * s.precision());
   std::printf("  %-44s %9.2f%%\n", "recall (visible edge length within 6 m)", 100 * s.recall());
   std::printf("  %-44s %9.2f%%\n", "artificial (line length off any true edge)", 100 * s.artificial_fraction());
+  std::printf("  %-44s %9.2f%%\n", "false lines (over 10 cm from any true edge)", 100 * s.false_fraction());
+  std::printf("  %-44s %5.1f %5.1f %5.1f\n", "recall by range 0-2, 2-4, 4-6 m [%]", 100 * s.band_recall(0),
+              100 * s.band_recall(1), 100 * s.band_recall(2));
   std::printf("  %-44s %10.1f\n", "lines per frame", lines / n);
   std::printf("  %-44s %10.0f\n", "contour points per frame", points / n);
   std::printf("  %-44s %10.2f\n", "extracted line length per frame [m]", s.extracted_m / n);
@@ -102,6 +105,8 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
                         {"segmenter", a.fe.segmenter}, {"frames", s.frames},
                         {"precision", s.precision()}, {"recall", s.recall()},
                         {"artificial_fraction", s.artificial_fraction()},
+                        {"false_fraction", s.false_fraction()},
+                        {"recall_by_range", {s.band_recall(0), s.band_recall(1), s.band_recall(2)}},
                         {"lines_per_frame", lines / n}, {"points_per_frame", points / n},
                         {"extracted_m", s.extracted_m}, {"visible_m", s.visible_m},
                         {"median_ms", median}, {"p90_ms", p90}};

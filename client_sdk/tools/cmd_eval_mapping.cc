@@ -92,6 +92,7 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
                                 {"reachable_edge_length_m", r.reachable_edge_length_m},
                                 {"precision", r.precision},
                                 {"recall", r.recall},
+                                {"recall_by_route_distance", {r.band_recall(0), r.band_recall(1), r.band_recall(2)}},
                                 {"rms_m", r.rms_m}}
                      .dump(2)
               << "\n";
@@ -101,6 +102,14 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
               r.reachable_edge_length_m);
   std::printf("precision %.2f%%  recall %.2f%%  rms %.4f m  (tolerance %.3f m)\n", 100 * r.precision,
               100 * r.recall, r.rms_m, a.tolerance_m);
+  if (!route.empty()) {
+    const double band = o.reach_m / MapEvalResult::kRouteBands;
+    std::printf("recall by distance from the route:");
+    for (int b = 0; b < MapEvalResult::kRouteBands; ++b)
+      std::printf("  %.0f-%.0f m %.1f%% (%.0f m)", b * band, (b + 1) * band, 100 * r.band_recall(b),
+                  r.reachable_band_m[b]);
+    std::printf("\n");
+  }
   if (a.histogram) {
     std::printf("distance to nearest agreeing counterpart, %% of length (map samples | reachable edge samples):\n");
     for (int b = 0; b < MapEvalResult::kHistogramBins; ++b)

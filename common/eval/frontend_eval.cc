@@ -1,5 +1,6 @@
 #include "common/eval/frontend_eval.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace lessmap {
@@ -24,15 +25,21 @@ void FrontEndScore::Add(const FrontEndScore& o) {
   extracted_m += o.extracted_m;
   correct_m += o.correct_m;
   artificial_m += o.artificial_m;
+  false_m += o.false_m;
   visible_m += o.visible_m;
   recovered_m += o.recovered_m;
+  for (int b = 0; b < kRangeBands; ++b) {
+    visible_band_m[b] += o.visible_band_m[b];
+    recovered_band_m[b] += o.recovered_band_m[b];
+  }
 }
 
 FrontEndEvaluator::FrontEndEvaluator(const GroundTruth& gt, const BevStitcher& stitcher,
                                      const Rig& rig, const StitchOptions& stitch,
                                      const FrontEndEvalOptions& options)
     : gt_(gt), stitcher_(stitcher), stitch_(stitch), o_(options),
-      edge_index_(gt.edges, std::max(options.precision_tolerance_m, options.recall_tolerance_m)) {
+      edge_index_(gt.edges, std::max({options.precision_tolerance_m, options.recall_tolerance_m,
+                                       options.false_line_distance_m})) {
   if (o_.min_visible_confidence < 0.0) o_.min_visible_confidence = stitch.min_confidence;
   for (const CameraInfo& c : rig.cameras) camera_positions_.push_back(c.body_from_camera.translation());
   for (const auto& occ : gt.occluders) {
@@ -94,16 +101,19 @@ FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const S
     const int n = std::max(1, static_cast<int>(std::ceil(len / o_.sample_step_m)));
     for (int k = 0; k < n; ++k) {
       const Eigen::Vector2d q = e.a + (k + 0.5) / n * (e.b - e.a);
-      bool near = false, correct = false;
+      bool near = false, correct = false, close = false;
       edge_index_.Query(q, [&](int i) {
         const MarkingEdge& t = gt_.edges[i];
-        if (t.Distance(q) > o_.precision_tolerance_m) return;
+        const double d = t.Distance(q);
+        if (d <= o_.false_line_distance_m) close = true;
+        if (d > o_.precision_tolerance_m) return;
         near = true;
         if (t.normal.dot(e.normal) >= cos_normal) correct = true;
       });
       s.extracted_m += len / n;
       if (correct) s.correct_m += len / n;
       if (!near) s.artificial_m += len / n;
+      if (!close) s.false_m += len / n;
     }
   }
   // Recall: sample visible true edges within the radius.
@@ -116,15 +126,22 @@ FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const S
     const int n = std::max(1, static_cast<int>(std::ceil(len / o_.sample_step_m)));
     for (int k = 0; k < n; ++k) {
       const Eigen::Vector2d q = t.a + (k + 0.5) / n * (t.b - t.a);
-      if ((q - centre).norm() > r || !Visible(q, world_from_body)) continue;
+      const double range = (q - centre).norm();
+      if (range > r || !Visible(q, world_from_body)) continue;
+      const int band = std::min(FrontEndScore::kRangeBands - 1,
+                                static_cast<int>(range / r * FrontEndScore::kRangeBands));
       s.visible_m += len / n;
+      s.visible_band_m[band] += len / n;
       bool found = false;
       line_index.Query(q, [&](int i) {
         if (!found && lines_w[i].Distance(q) <= o_.recall_tolerance_m &&
             lines_w[i].normal.dot(t.normal) >= cos_normal)
           found = true;
       });
-      if (found) s.recovered_m += len / n;
+      if (found) {
+        s.recovered_m += len / n;
+        s.recovered_band_m[band] += len / n;
+      }
     }
   }
   total_.Add(s);

@@ -5,7 +5,10 @@
 //              origin that lies within `recall_tolerance_m` of an extracted line with an
 //              agreeing normal;
 //   artificial fraction of extracted line length not within `precision_tolerance_m` of any
-//              true edge (field-of-view cuts, occluder outlines, false paint).
+//              true edge (field-of-view cuts, occluder outlines, false paint, and lines a few
+//              centimetres off a true edge); the part farther than `false_line_distance_m`
+//              from every true edge is reported on its own (lines that are no marking edge).
+// Recall is also reported per range band (0-2, 2-4, 4-6 m from the body origin).
 // "Visible": the ground point is seen by some camera with confidence >= the stitcher's
 // threshold, lies outside the vehicle footprint and outside every occluder, and the ray from
 // that camera to it passes no occluder (footprint prism up to its height). Uses the
@@ -30,6 +33,7 @@ struct FrontEndEvalOptions {
   double recall_radius_m = 6.0;
   double max_normal_angle_rad = 0.5236;  // 30 deg
   double sample_step_m = 0.02;
+  double false_line_distance_m = 0.10;
   // Visible = some camera's confidence at least this; < 0: the stitcher's min_confidence.
   double min_visible_confidence = -1.0;
 };
@@ -39,12 +43,20 @@ struct FrontEndScore {
   double extracted_m = 0.0;   // total extracted line length
   double correct_m = 0.0;     // near a true edge, normal on the correct side
   double artificial_m = 0.0;  // not near any true edge
+  double false_m = 0.0;       // farther than false_line_distance_m from every true edge
   double visible_m = 0.0;     // visible true edge length within the radius
   double recovered_m = 0.0;
+  static constexpr int kRangeBands = 3;  // recall radius split in equal bands
+  double visible_band_m[kRangeBands] = {};
+  double recovered_band_m[kRangeBands] = {};
 
   double precision() const { return extracted_m > 0 ? correct_m / extracted_m : 0.0; }
   double recall() const { return visible_m > 0 ? recovered_m / visible_m : 0.0; }
   double artificial_fraction() const { return extracted_m > 0 ? artificial_m / extracted_m : 0.0; }
+  double false_fraction() const { return extracted_m > 0 ? false_m / extracted_m : 0.0; }
+  double band_recall(int b) const {
+    return visible_band_m[b] > 0 ? recovered_band_m[b] / visible_band_m[b] : 0.0;
+  }
   void Add(const FrontEndScore& o);
 };
 

@@ -103,17 +103,30 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
   double covered = 0.0;
   for (size_t i = 0; i < edges.size(); ++i) {
     Sample(edges[i].p0, edges[i].p1, o.sample_step_m, [&](const Eigen::Vector2d& p, double w) {
+      int band = 0;
       if (!route_pts.empty()) {
+        double best_sq = o.reach_m * o.reach_m;
         bool near = false;
         const SegmentIndex::Range r = route_index.Candidates(p);
-        for (const int32_t* it = r.begin; it != r.end && !near; ++it)
-          near = route_index.SegmentDistanceSq(*it, p) <= o.reach_m * o.reach_m;
+        for (const int32_t* it = r.begin; it != r.end; ++it) {
+          const double dsq = route_index.SegmentDistanceSq(*it, p);
+          if (dsq <= best_sq) {
+            best_sq = dsq;
+            near = true;
+          }
+        }
         if (!near) return;
+        band = std::min(MapEvalResult::kRouteBands - 1,
+                        static_cast<int>(std::sqrt(best_sq) / o.reach_m * MapEvalResult::kRouteBands));
       }
       res.reachable_edge_length_m += w;
+      res.reachable_band_m[band] += w;
       const double d = NearestAgreeing(map_index, map_normals, p, edge_normals[i], min_cos);
       res.recall_histogram_m[Bin(d)] += w;
-      if (d <= o.tolerance_m) covered += w;
+      if (d <= o.tolerance_m) {
+        covered += w;
+        res.covered_band_m[band] += w;
+      }
     });
   }
   res.recall = res.reachable_edge_length_m > 0 ? covered / res.reachable_edge_length_m : 0.0;

@@ -5,7 +5,8 @@
 //            marking edge whose outward normal agrees with the line's;
 // recall:    fraction of reachable true edge length (sampled every 2 cm) within
 //            `tolerance_m` of a map line with an agreeing normal. Reachable: within
-//            `reach_m` of the ground-truth route (the ground a camera could see).
+//            `reach_m` of the ground-truth route (the ground a camera could see); also
+//            reported per band of distance from the route (0-2, 2-4, 4-6 m by default).
 // rms:       RMS distance of the matched map samples.
 #pragma once
 
@@ -41,6 +42,13 @@ struct MapEvalResult {
   // Map length whose nearest agreeing edge is beyond tolerance but which lies within
   // tolerance of some edge with the opposite normal (a line on the wrong side of a stripe).
   double wrong_side_m = 0.0;
+  // Recall per band of distance from the route (reach_m split in equal bands).
+  static constexpr int kRouteBands = 3;
+  double reachable_band_m[kRouteBands] = {0};
+  double covered_band_m[kRouteBands] = {0};
+  double band_recall(int b) const {
+    return reachable_band_m[b] > 0 ? covered_band_m[b] / reachable_band_m[b] : 0.0;
+  }
 };
 
 // `world_from_map` moves the map into the ground-truth world frame (identity when the map

@@ -1,0 +1,57 @@
+#include "common/eval/map_eval.h"
+
+#include <gtest/gtest.h>
+
+namespace lessmap {
+namespace {
+
+MarkingEdge Edge(Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d normal) {
+  MarkingEdge e;
+  e.a = a;
+  e.b = b;
+  e.normal = normal;
+  return e;
+}
+
+MapLine Line(Eigen::Vector2d a, Eigen::Vector2d b, Eigen::Vector2d normal) {
+  MapLine l;
+  l.p0 = a;
+  l.p1 = b;
+  l.normal = normal;
+  return l;
+}
+
+// A route along the x axis, true edges 1 m and 5 m to its side, a map that holds the near
+// edge (2 cm off), the far edge's other side (wrong normal) and a line on bare ground.
+TEST(MapEvalTest, ScoresPrecisionRecallAndRecallPerDistanceFromTheRoute) {
+  GroundTruth truth;
+  truth.edges.push_back(Edge({0, 1}, {10, 1}, {0, -1}));
+  truth.edges.push_back(Edge({0, 5}, {10, 5}, {0, -1}));
+  truth.edges.push_back(Edge({0, 30}, {10, 30}, {0, -1}));  // beyond reach: not counted
+  std::vector<StampedPose> route;
+  for (int i = 0; i <= 20; ++i) {
+    StampedPose p;
+    p.timestamp_ns = i;
+    p.world_from_body.translation() = Eigen::Vector3d(0.5 * i, 0, 0);
+    route.push_back(p);
+  }
+  const std::vector<MapLine> map = {Line({0, 0.98}, {10, 0.98}, {0, -1}),  // near edge, 2 cm off
+                                    Line({0, 5}, {4, 5}, {0, 1}),          // far edge, wrong side
+                                    Line({2, 2.5}, {4, 2.5}, {0, -1})};    // no marking there
+  const MapEvalResult r = EvaluateMap(map, truth, SE2(), route);
+  EXPECT_NEAR(r.map_length_m, 16.0, 0.05);
+  EXPECT_NEAR(r.precision, 10.0 / 16.0, 0.01);
+  EXPECT_NEAR(r.rms_m, 0.02, 0.002);
+  EXPECT_NEAR(r.reachable_edge_length_m, 20.0, 0.05);
+  EXPECT_NEAR(r.recall, 0.5, 0.01);
+  EXPECT_NEAR(r.wrong_side_m, 4.0, 0.05);
+  // 6 m reach in three bands: the near edge in 0-2 m, the far one in 4-6 m.
+  EXPECT_NEAR(r.reachable_band_m[0], 10.0, 0.05);
+  EXPECT_NEAR(r.reachable_band_m[1], 0.0, 1e-9);
+  EXPECT_NEAR(r.reachable_band_m[2], 10.0, 0.05);
+  EXPECT_NEAR(r.band_recall(0), 1.0, 0.01);
+  EXPECT_NEAR(r.band_recall(2), 0.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace lessmap
