@@ -22,9 +22,8 @@ TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
   server.Start();
   o.rounds = 2;
   o.repaint_round = 0;
-  // The written rigs: this test is about the map, the cache and the uploads, and its 40 m
-  // drives are half the 75 m of steady driving the self-calibration selects its frames from.
-  o.self_calibrate = false;
+  // Self-calibrated rigs, as the vehicles run (the default). With the written rigs the first
+  // visit's map is 25 cm off and car-1's start-up on it never confirms (session 10).
   // 40 m of one aisle: its markings across the aisle (an arrow, slot ends) come into view
   // after 25-30 m, and until then the start-up cannot know where along the aisle it is.
   o.max_frames = 160;
