@@ -54,9 +54,9 @@ struct LocalizerOptions {
   // Initialization search around the hint, the hint weighted as a measurement good to a
   // couple of metres (common/registration/alignment_search.h).
   // Candidates are ranked by the overlap over the map's covered ground (ground within
-  // `map_coverage_radius_m` of a map line): a start at the map's end or in a half-mapped aisle
-  // otherwise loses to a look-alike one slot pitch inside the map (fleet lot 5, session 10:
-  // LOCALIZED 2.7 m off for 280 frames).
+  // `map_coverage_radius_m` of a map line): at the map's end or in a half-mapped aisle the true
+  // place's view reaches beyond the map, and the plain ratio counts that against it and for a
+  // look-alike one slot pitch inside the map.
   AlignmentSearchOptions init_search = [] {
     AlignmentSearchOptions s;
     s.hint_sigma_m = 2.0;
