@@ -112,7 +112,7 @@ absl::Status Localizer::RefreshMap(const Eigen::Vector2d& center) {
   lines.reserve(view->lines.size());
   for (const MapLine& l : view->lines) lines.push_back(ToLineFeature(l));
   target_ = RegistrationTarget::FromLines(lines);
-  overlap_index_ = std::make_unique<OverlapIndex>(std::move(lines), options_.map_coverage_radius_m);
+  overlap_index_ = std::make_unique<OverlapIndex>(std::move(lines));
   map_signature_ = view->signature;
   have_map_ = true;
   return absl::OkStatus();

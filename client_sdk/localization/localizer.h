@@ -53,17 +53,11 @@ struct LocalizerOptions {
   double lost_after_m = 25.0;
   // Initialization search around the hint, the hint weighted as a measurement good to a
   // couple of metres (common/registration/alignment_search.h).
-  // Candidates are ranked by the overlap over the map's covered ground (ground within
-  // `map_coverage_radius_m` of a map line): at the map's end or in a half-mapped aisle the true
-  // place's view reaches beyond the map, and the plain ratio counts that against it and for a
-  // look-alike one slot pitch inside the map.
   AlignmentSearchOptions init_search = [] {
     AlignmentSearchOptions s;
     s.hint_sigma_m = 2.0;
-    s.covered_overlap = true;
     return s;
   }();
-  double map_coverage_radius_m = 2.0;
   // While the candidate is unconstrained (an aisle of parallel lines), the search runs again
   // every this many frames around the hint carried by the odometry: the first view with a
   // marking across the aisle places the candidate along it.

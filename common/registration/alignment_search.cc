@@ -62,16 +62,7 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
   for (const Candidate* c : to_refine) {
     const RegistrationResult r = Register(points, target, c->pose, wide, nullptr);
     if (!r.converged) continue;
-    const std::vector<LineFeature> moved = TransformLines(lines, r.target_from_source);
-    double overlap = 0.0;
-    if (o.covered_overlap) {
-      double covered = 0.0;
-      overlap = overlap_index.CoveredRatio(moved, {}, &covered);
-      if (covered < o.min_covered_fraction) overlap = 0.0;
-    } else {
-      overlap = overlap_index.Ratio(moved);
-    }
-    refined.push_back({r, overlap, c->score});
+    refined.push_back({r, overlap_index.Ratio(TransformLines(lines, r.target_from_source)), c->score});
   }
   auto posterior = [&](const Refined& c) {
     if (o.hint_sigma_m <= 0.0) return c.overlap;

@@ -32,13 +32,6 @@ struct AlignmentSearchOptions {
   // Where the map is still sparse (a short first visit's first metres are tentative) the
   // true place can overlap less than a place metres ahead.
   double hint_sigma_m = 0.0;
-  // Rank refined candidates by the overlap over the target's covered ground
-  // (OverlapIndex::CoveredRatio; the index must record coverage): at a map's end the true
-  // place's view reaches beyond the map, and the plain ratio counts that against it, so a
-  // look-alike one slot pitch inside the map would win. A candidate whose covered share of
-  // the view is below `min_covered_fraction` scores 0.
-  bool covered_overlap = false;
-  double min_covered_fraction = 0.5;
 };
 
 struct AlignmentSearchResult {

@@ -6,8 +6,6 @@
 // first). Units: metres. Thread safety: OverlapIndex is immutable after construction.
 #pragma once
 
-#include <cstdint>
-#include <unordered_set>
 #include <vector>
 
 #include "common/fusion/line_association.h"
@@ -20,21 +18,11 @@ namespace lessmap {
 // Target lines with a spatial index, for repeated overlap queries against one map or keyframe.
 class OverlapIndex {
  public:
-  // `coverage_radius_m` > 0 also records the target's covered ground: the cells within that
-  // distance of some target line (for CoveredRatio).
-  explicit OverlapIndex(std::vector<LineFeature> target_lines, double coverage_radius_m = 0.0);
+  explicit OverlapIndex(std::vector<LineFeature> target_lines);
 
   // eq. (7): sum(len_j c_j s_j) / sum(len_j c_j), s_j from eq. (8). 0 when the source is empty.
   double Ratio(const std::vector<LineFeature>& source_lines_in_target_frame,
                const AssociationOptions& options = {}) const;
-  // eq. (7) over the covered ground only: a source line whose midpoint lies off it is left
-  // out of both sums, so a view that reaches beyond the target's edge (a map's end, an
-  // unmapped aisle) is not held against the place it was taken at. `covered_fraction`
-  // (optional) receives the covered share of the source weight. Without a coverage radius
-  // this is Ratio() with a covered fraction of 1.
-  double CoveredRatio(const std::vector<LineFeature>& source_lines_in_target_frame,
-                      const AssociationOptions& options = {}, double* covered_fraction = nullptr) const;
-  bool Covered(const Eigen::Vector2d& p) const;
   // s_j of eq. (8) for one line: can it be merged into some target line?
   bool Matches(const LineFeature& line, const AssociationOptions& options,
                std::vector<int32_t>* stamp, int32_t stamp_value,
@@ -45,8 +33,6 @@ class OverlapIndex {
  private:
   std::vector<LineFeature> lines_;
   SegmentIndex index_;
-  double coverage_cell_m_ = 0.5;
-  std::unordered_set<int64_t> covered_;  // empty: no coverage recorded
 };
 
 // One-shot form; builds the index each call (use OverlapIndex for a map queried often).

@@ -59,35 +59,5 @@ TEST(OverlapTest, WeightsByLengthTimesConfidence) {
   EXPECT_NEAR(OverlapRatio({hit, miss}, {t}), 1.5 / 3.0, 1e-9);
 }
 
-// A view that reaches beyond the map's edge: the plain ratio counts the part beyond against
-// the place; over the covered ground it does not, and an unmatched line inside still counts.
-TEST(OverlapTest, CoveredRatioLeavesOutLinesBeyondTheMapsEdge) {
-  auto line = [](double x0, double y0, double x1, double y1) {
-    LineFeature l;
-    l.p0 = {x0, y0};
-    l.p1 = {x1, y1};
-    l.normal = {0, 1};
-    l.confidence = 1.f;
-    return l;
-  };
-  const std::vector<LineFeature> map = {line(0, 0, 10, 0), line(0, 3, 10, 3)};
-  const OverlapIndex covered(map, 2.0), plain(map);
-  const LineFeature on_map = line(1, 0, 5, 0);        // matches
-  const LineFeature beyond = line(20, 0, 24, 0);      // 10 m past the map's end
-  const LineFeature unmatched = line(2, 1.5, 6, 1.5);  // between two map lines, matches none
-  double fraction = 0.0;
-  EXPECT_NEAR(plain.Ratio({on_map, beyond}), 0.5, 1e-9);
-  EXPECT_NEAR(covered.CoveredRatio({on_map, beyond}, {}, &fraction), 1.0, 1e-9);
-  EXPECT_NEAR(fraction, 0.5, 1e-9);
-  EXPECT_NEAR(covered.CoveredRatio({on_map, unmatched}, {}, &fraction), 0.5, 1e-9);
-  EXPECT_NEAR(fraction, 1.0, 1e-9);
-  EXPECT_TRUE(covered.Covered({5, 1.9}));
-  EXPECT_FALSE(covered.Covered({5, 6.0}));
-  EXPECT_FALSE(covered.Covered({13, 0}));
-  // Without a coverage radius everything is covered.
-  EXPECT_NEAR(plain.CoveredRatio({on_map, beyond}, {}, &fraction), 0.5, 1e-9);
-  EXPECT_NEAR(fraction, 1.0, 1e-9);
-}
-
 }  // namespace
 }  // namespace lessmap
