@@ -85,14 +85,20 @@ void PaintMarking(World* w, const Marking& m, uint64_t seed, double ground_mean)
                      static_cast<int>(std::lround(p.y() * kShiftScale)));
   const cv::Point* poly[] = {pts.data()};
   const int npts[] = {static_cast<int>(pts.size())};
-  cv::Mat candidate = cv::Mat::zeros(roi.size(), CV_8U);
+  // Its core (2 px in from its border, so at least 1 px inside the polygon) is wholly painted.
+  cv::Mat candidate = cv::Mat::zeros(roi.size(), CV_8U), core;
   cv::fillPoly(candidate, poly, npts, 1, cv::Scalar(255), cv::LINE_8, kShift);
+  cv::erode(candidate, core, cv::Mat(), cv::Point(-1, -1), 2, cv::BORDER_CONSTANT, cv::Scalar(0));
   cv::dilate(candidate, candidate, cv::Mat());
   cv::Mat inside = cv::Mat::zeros(roi.size(), CV_8U), cover = cv::Mat::zeros(roi.size(), CV_8U);
   constexpr int kCoverageSamples = 4;
   for (int r = 0; r < roi.height; ++r)
     for (int c = 0; c < roi.width; ++c) {
       if (!candidate.at<uint8_t>(r, c)) continue;
+      if (core.at<uint8_t>(r, c)) {
+        inside.at<uint8_t>(r, c) = cover.at<uint8_t>(r, c) = 255;
+        continue;
+      }
       if (PointInPolygon(ring, Eigen::Vector2d(c, r))) inside.at<uint8_t>(r, c) = 255;
       int n = 0;
       for (int i = 0; i < kCoverageSamples; ++i)
