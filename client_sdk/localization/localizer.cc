@@ -180,21 +180,12 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
       return out;
     }
     // Still unconstrained: search again around the carried hint now and then; a constrained
-    // answer replaces the candidate. When the candidate is constrained itself (only
-    // ambiguous), an answer elsewhere replaces it only when the candidate would be ambiguous
-    // no more against it (init_max_ambiguity): in a row of identical slots a look-alike one
-    // pitch away is constrained as soon as a marking across is in view, and took over a true
-    // start (fleet lot 5, session 10: LOCALIZED 2.7 m off for 280 frames).
+    // answer replaces the candidate.
     if ((candidate_ambiguous_ || !Constrained(r)) && ++candidate_frames_ >= options_.init_research_every) {
       candidate_frames_ = 0;
       const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
                                          options_.init_search, options_.registration);
-      const bool elsewhere =
-          found && Constrained(r) &&
-          (found->registration.target_from_source.translation() - r.target_from_source.translation()).norm() >
-              options_.init_search.distinct_m;
-      if (found && Constrained(found->registration) &&
-          (!elsewhere || overlap < options_.init_max_ambiguity * found->overlap)) {
+      if (found && Constrained(found->registration)) {
         r = found->registration;
         overlap = found->overlap;
         candidate_ambiguous_ = found->Ambiguous(options_.init_max_ambiguity);
