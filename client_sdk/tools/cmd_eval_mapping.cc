@@ -87,15 +87,17 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
   o.tolerance_m = a.tolerance_m;
   const MapEvalResult r = EvaluateMap(lines, *truth, world_from_map, route, o);
   if (a.json) {
-    std::cout << nlohmann::json{{"lines", r.map_lines},
-                                {"map_length_m", r.map_length_m},
-                                {"reachable_edge_length_m", r.reachable_edge_length_m},
-                                {"precision", r.precision},
-                                {"recall", r.recall},
-                                {"recall_by_route_distance", {r.band_recall(0), r.band_recall(1), r.band_recall(2)}},
-                                {"rms_m", r.rms_m}}
-                     .dump(2)
-              << "\n";
+    nlohmann::json j{{"lines", r.map_lines},
+                     {"map_length_m", r.map_length_m},
+                     {"reachable_edge_length_m", r.reachable_edge_length_m},
+                     {"precision", r.precision},
+                     {"recall", r.recall},
+                     {"rms_m", r.rms_m}};
+    if (!route.empty()) {  // bands of distance from the route: only with a route
+      j["recall_by_route_distance"] = nlohmann::json::array();
+      for (int b = 0; b < MapEvalResult::kRouteBands; ++b) j["recall_by_route_distance"].push_back(r.band_recall(b));
+    }
+    std::cout << j.dump(2) << "\n";
     return absl::OkStatus();
   }
   std::printf("lines %zu  map length %.1f m  reachable edges %.1f m\n", r.map_lines, r.map_length_m,
