@@ -2,14 +2,19 @@
 // recall and RMS against the world's marking edges). Evaluation only: reads ground truth.
 #include <cstdio>
 #include <iostream>
+#include <memory>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "client_sdk/tools/commands.h"
+#include "common/camera/rig.h"
+#include "common/eval/frontend_eval.h"
 #include "common/eval/ground_truth.h"
 #include "common/eval/map_eval.h"
 #include "common/eval/trajectory_metrics.h"
+#include "common/frontend/front_end.h"
 #include "common/map/map_file.h"
 
 namespace lessmap::tools {
@@ -53,7 +58,7 @@ absl::Status RunEvalTraj(const TrajArgs& a) {
 }
 
 struct MapEvalArgs {
-  std::string map, world, traj, gt;
+  std::string map, world, traj, gt, calib;
   double tolerance_m = 0.05;
   bool json = false;
   bool histogram = false;
@@ -85,7 +90,25 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
   }
   MapEvalOptions o;
   o.tolerance_m = a.tolerance_m;
-  const MapEvalResult r = EvaluateMap(lines, *truth, world_from_map, route, o);
+  // Seen edges: the front end's visibility test with the rig of --calib and the default
+  // front-end grid, confidence threshold and footprint.
+  VisibilityTest visible;
+  std::optional<BevStitcher> stitcher;
+  std::optional<Rig> rig;
+  std::unique_ptr<FrontEndEvaluator> visibility;
+  if (!a.calib.empty()) {
+    if (route.empty()) return absl::InvalidArgumentError("--calib needs --gt (the route the edges are seen from)");
+    auto r = ReadRig(a.calib);
+    if (!r.ok()) return r.status();
+    rig = std::move(*r);
+    const FrontEndOptions fe;
+    auto s = BevStitcher::Create(*rig, fe.grid, fe.ipm, fe.stitch);
+    if (!s.ok()) return s.status();
+    stitcher = std::move(*s);
+    visibility = std::make_unique<FrontEndEvaluator>(*truth, *stitcher, *rig, fe.stitch);
+    visible = [&](const Eigen::Vector2d& p, const SE2& pose) { return visibility->Visible(p, pose); };
+  }
+  const MapEvalResult r = EvaluateMap(lines, *truth, world_from_map, route, o, visible);
   if (a.json) {
     nlohmann::json j{{"lines", r.map_lines},
                      {"map_length_m", r.map_length_m},
@@ -93,6 +116,10 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
                      {"precision", r.precision},
                      {"recall", r.recall},
                      {"rms_m", r.rms_m}};
+    if (visible) {
+      j["seen_edge_length_m"] = r.seen_edge_length_m;
+      j["seen_recall"] = r.seen_recall();
+    }
     if (!route.empty()) {  // bands of distance from the route: only with a route
       j["recall_by_route_distance"] = nlohmann::json::array();
       for (int b = 0; b < MapEvalResult::kRouteBands; ++b) j["recall_by_route_distance"].push_back(r.band_recall(b));
@@ -104,6 +131,10 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
               r.reachable_edge_length_m);
   std::printf("precision %.2f%%  recall %.2f%%  rms %.4f m  (tolerance %.3f m)\n", 100 * r.precision,
               100 * r.recall, r.rms_m, a.tolerance_m);
+  if (visible)
+    std::printf("recall of the edges seen from the route %.2f%% (%.1f m seen, %.0f%% of the reachable)\n",
+                100 * r.seen_recall(), r.seen_edge_length_m,
+                100 * r.seen_edge_length_m / std::max(r.reachable_edge_length_m, 1e-9));
   if (!route.empty()) {
     const double band = o.reach_m / MapEvalResult::kRouteBands;
     std::printf("recall by distance from the route:");
@@ -155,6 +186,9 @@ void RegisterEvalMappingCommands(CLI::App* eval) {
     cmd->add_option("--world", args->world, "Ground-truth world (world.geojson)")->required();
     cmd->add_option("--traj", args->traj, "Estimated trajectory in the map frame (aligns map to world)");
     cmd->add_option("--gt", args->gt, "Ground-truth trajectory (reachable edges; alignment)");
+    cmd->add_option("--calib", args->calib,
+                    "Calibration folder (rig.yaml): also score recall over the edges its cameras saw "
+                    "from the --gt route (the front end's visibility test)");
     cmd->add_option("--tolerance", args->tolerance_m, "Distance tolerance in metres")->check(CLI::PositiveNumber);
     cmd->add_flag("--json", args->json, "JSON output");
     cmd->add_flag("--histogram", args->histogram, "Also print distance histograms (diagnostics)");

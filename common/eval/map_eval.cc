@@ -36,7 +36,7 @@ int Bin(double d) {
 
 MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& truth,
                           const SE2& world_from_map, const std::vector<StampedPose>& route,
-                          const MapEvalOptions& o) {
+                          const MapEvalOptions& o, const VisibilityTest& visible) {
   MapEvalResult res;
   const double min_cos = std::cos(o.max_normal_angle_rad);
   // Map lines in W.
@@ -85,12 +85,29 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
   res.precision = res.map_length_m > 0 ? good / res.map_length_m : 0.0;
   res.rms_m = nsq > 0 ? std::sqrt(sq / nsq) : 0.0;
 
-  // Reachable edges: near the route (subsampled every ~0.5 m).
+  // Reachable edges: near the route (subsampled every ~0.5 m); seen edges: visible from a
+  // route pose (every seen_step_m).
   std::vector<Eigen::Vector2d> route_pts;
   for (const StampedPose& p : route) {
     const Eigen::Vector2d q = p.Planar().translation();
     if (route_pts.empty() || (route_pts.back() - q).norm() > 0.5) route_pts.push_back(q);
   }
+  std::vector<SE2> seen_poses;
+  std::vector<LineFeature> seen_segs;
+  if (visible) {
+    for (const StampedPose& p : route) {
+      const SE2 pose = p.Planar();
+      if (!seen_poses.empty() && (seen_poses.back().translation() - pose.translation()).norm() < o.seen_step_m)
+        continue;
+      seen_poses.push_back(pose);
+      LineFeature f;
+      f.p0 = pose.translation();
+      f.p1 = f.p0 + Eigen::Vector2d(1e-3, 0);
+      seen_segs.push_back(f);
+    }
+  }
+  SegmentIndex seen_index;
+  if (!seen_segs.empty()) seen_index.Build(seen_segs, 1.0, o.reach_m);
   LineFeature dummy;
   std::vector<LineFeature> route_segs;
   for (const auto& q : route_pts) {
@@ -126,6 +143,14 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
       if (d <= o.tolerance_m) {
         covered += w;
         res.covered_band_m[band] += w;
+      }
+      if (seen_segs.empty()) return;
+      const SegmentIndex::Range r = seen_index.Candidates(p);
+      for (const int32_t* it = r.begin; it != r.end; ++it) {
+        if (!visible(p, seen_poses[*it])) continue;
+        res.seen_edge_length_m += w;
+        if (d <= o.tolerance_m) res.seen_covered_m += w;
+        break;
       }
     });
   }

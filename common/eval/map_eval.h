@@ -5,11 +5,17 @@
 //            marking edge whose outward normal agrees with the line's;
 // recall:    fraction of reachable true edge length (sampled every 2 cm) within
 //            `tolerance_m` of a map line with an agreeing normal. Reachable: within
-//            `reach_m` of the ground-truth route (the ground a camera could see); also
-//            reported per band of distance from the route (0-2, 2-4, 4-6 m by default).
+//            `reach_m` of the ground-truth route; also reported per band of distance from
+//            the route (0-2, 2-4, 4-6 m by default).
+// seen recall: the same over the edges a camera saw from the route, when a visibility test is
+//            given (the front end's: some camera's eq. (4) confidence at least the stitcher's
+//            threshold and no occluder on the ray, FrontEndEvaluator::Visible), tested from
+//            the ground-truth poses every `seen_step_m`. The ground the cameras never saw
+//            reliably (the far half of a slot row, behind parked cars) no map can hold.
 // rms:       RMS distance of the matched map samples.
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include "common/eval/ground_truth.h"
@@ -24,7 +30,11 @@ struct MapEvalOptions {
   double reach_m = 6.0;
   double sample_step_m = 0.02;
   double max_normal_angle_rad = 0.5;
+  double seen_step_m = 0.25;  // route poses tested for the seen recall
 };
+
+// True when a camera of the vehicle at world_from_body sees the world point.
+using VisibilityTest = std::function<bool(const Eigen::Vector2d& world_point, const SE2& world_from_body)>;
 
 struct MapEvalResult {
   double precision = 0.0;
@@ -49,13 +59,18 @@ struct MapEvalResult {
   double band_recall(int b) const {
     return reachable_band_m[b] > 0 ? covered_band_m[b] / reachable_band_m[b] : 0.0;
   }
+  // Edges seen from the route (only with a visibility test and a route).
+  double seen_edge_length_m = 0.0;
+  double seen_covered_m = 0.0;
+  double seen_recall() const { return seen_edge_length_m > 0 ? seen_covered_m / seen_edge_length_m : 0.0; }
 };
 
 // `world_from_map` moves the map into the ground-truth world frame (identity when the map
 // was built in W; else the alignment of the estimated trajectory onto ground truth).
-// `route` are ground-truth poses; empty = every edge is reachable.
+// `route` are ground-truth poses; empty = every edge is reachable. `visible` (optional)
+// gives the seen recall.
 MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& truth,
                           const SE2& world_from_map, const std::vector<StampedPose>& route,
-                          const MapEvalOptions& options = {});
+                          const MapEvalOptions& options = {}, const VisibilityTest& visible = {});
 
 }  // namespace lessmap

@@ -1,5 +1,7 @@
 #include "common/eval/map_eval.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 namespace lessmap {
@@ -51,6 +53,20 @@ TEST(MapEvalTest, ScoresPrecisionRecallAndRecallPerDistanceFromTheRoute) {
   EXPECT_NEAR(r.reachable_band_m[2], 10.0, 0.05);
   EXPECT_NEAR(r.band_recall(0), 1.0, 0.01);
   EXPECT_NEAR(r.band_recall(2), 0.0, 1e-9);
+  EXPECT_NEAR(r.seen_edge_length_m, 0.0, 1e-9);  // no visibility test given
+
+  // Cameras that see 3 m to the side and 1 m ahead of the vehicle: the far edge is never
+  // seen, and the near edge only where the route passes (it ends at x = 10, seen up to 11).
+  const VisibilityTest sees = [](const Eigen::Vector2d& p, const SE2& pose) {
+    const Eigen::Vector2d b = pose.inverse() * p;
+    return std::abs(b.y()) < 3.0 && b.x() > -1.0 && b.x() < 1.0;
+  };
+  std::vector<StampedPose> half(route.begin(), route.begin() + 11);  // x = 0 .. 5
+  const MapEvalResult s = EvaluateMap(map, truth, SE2(), half, {}, sees);
+  EXPECT_NEAR(s.seen_edge_length_m, 6.0, 0.05);  // the near edge from x = 0 to 6
+  EXPECT_NEAR(s.seen_recall(), 1.0, 0.01);
+  // Within 6 m of the half route: the near edge whole, the far one up to x = 5 + sqrt(11).
+  EXPECT_NEAR(s.reachable_edge_length_m, 10.0 + 5.0 + std::sqrt(11.0), 0.05);
 }
 
 }  // namespace
