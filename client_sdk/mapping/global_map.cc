@@ -29,8 +29,9 @@ std::vector<MapLine> AssembleGlobalMap(const std::vector<PlacedKeyframe>& keyfra
   return out;
 }
 
-void KnownPoseMapper::AddFrame(const FrameFeatures& frame, const SE2& world_from_body) {
-  std::optional<LocalKeyframe> closed = mapper_.AddFrame(frame, world_from_body);
+void KnownPoseMapper::AddFrame(const FrameFeatures& frame, const SE2& world_from_body,
+                               const std::vector<ObservedCell>& observed_cells) {
+  std::optional<LocalKeyframe> closed = mapper_.AddFrame(frame, world_from_body, observed_cells);
   if (closed) keyframes_.push_back(std::move(*closed));
 }
 

@@ -43,7 +43,8 @@ class KnownPoseMapper {
  public:
   explicit KnownPoseMapper(LocalMapperOptions local = {}, GlobalMapOptions global = {})
       : mapper_(local), global_(global) {}
-  void AddFrame(const FrameFeatures& frame, const SE2& world_from_body);
+  void AddFrame(const FrameFeatures& frame, const SE2& world_from_body,
+                const std::vector<ObservedCell>& observed_cells = {});
   // Closes the open keyframe and assembles the map; the mapper can take more frames after.
   std::vector<MapLine> Finish();
   size_t num_keyframes() const { return keyframes_.size(); }

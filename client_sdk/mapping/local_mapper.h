@@ -2,7 +2,10 @@
 // A keyframe starts when motion since the last exceeds a threshold; every frame's lines,
 // moved into the keyframe frame, join the keyframe's batches (log-odds by eq. (6)); the ground
 // the frames saw (not occluded) accumulates in an observed-area mask for the server's negative
-// evidence. Used by the first-visit map builder (poses from odometry) and by the vehicle's
+// evidence. The same masks give each batch negative evidence within its keyframe: every frame
+// that saw the batch's middle and found no line there subtracts `miss_log_odds`, so a false
+// line the front end finds in a few of the frames that see its place (glare beside a parked
+// car's shadow, the rim of a stain) loses the votes a marking edge keeps. Used by the first-visit map builder (poses from odometry) and by the vehicle's
 // map update during localization (poses in the map frame).
 //
 // Frames: poses are `frame_from_body` in one fixed frame F (odometry or world); keyframe
@@ -12,6 +15,7 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <unordered_map>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -31,6 +35,18 @@ struct LocalMapperOptions {
   double observed_cell_m = 0.5;        // observed-area mask resolution
   double observed_min_fraction = 0.7;  // of a coarse cell's BEV cells seen as ground or paint
   double point_spacing_m = 0.05;       // points sampled along fused lines (loop closure)
+  // Log-odds subtracted per frame whose observed cells hold a batch's middle but none of whose
+  // lines passes within `miss_radius_m` of it with a normal within `miss_max_normal_angle_rad`
+  // (0: positive evidence only). Frames without observed cells give no negative evidence. Not
+  // batch membership: one edge split over two batches is still seen by every frame. The miss
+  // weighs by the cell's eq. (4) confidence, from none at `miss_confidence_zero` (the
+  // stitcher's threshold, where the front end finds edges least reliably) to all at
+  // `miss_confidence_full`.
+  double miss_log_odds = 2.0;
+  double miss_confidence_zero = 0.5;
+  double miss_confidence_full = 0.95;
+  double miss_radius_m = 0.12;
+  double miss_max_normal_angle_rad = 0.55;
 };
 
 // A closed keyframe: its pose in F, fused batches in K, and sampled points along them.
@@ -47,9 +63,17 @@ struct LocalKeyframe {
                             bool valid, double observed_cell_m) const;
 };
 
-// Seen coarse cells of one frame's bird's-eye label image, as body-frame cell centres.
-std::vector<Eigen::Vector2d> ObservedCells(const cv::Mat& bev_label, const BevGrid& grid,
-                                           double cell_m, double min_fraction);
+// A coarse cell of ground one frame saw: its centre in B and the mean eq. (4) confidence of
+// its bird's-eye cells (1 when no confidence image is given).
+struct ObservedCell {
+  Eigen::Vector2d centre;
+  float confidence = 1.f;
+};
+
+// Seen coarse cells of one frame's bird's-eye label image; `confidence` (optional) is the
+// stitcher's per-cell confidence (BevStitcher::confidence()).
+std::vector<ObservedCell> ObservedCells(const cv::Mat& bev_label, const BevGrid& grid, double cell_m,
+                                        double min_fraction, const cv::Mat& confidence = {});
 
 class LocalMapper {
  public:
@@ -58,7 +82,7 @@ class LocalMapper {
   // Adds a frame with its pose in F and (optionally) its observed body-frame cells. Returns
   // the keyframe this frame closed, if it started a new one.
   std::optional<LocalKeyframe> AddFrame(const FrameFeatures& frame, const SE2& frame_from_body,
-                                        const std::vector<Eigen::Vector2d>& observed_cells = {});
+                                        const std::vector<ObservedCell>& observed_cells = {});
   // Closes the open keyframe.
   std::optional<LocalKeyframe> Flush();
 
@@ -73,6 +97,15 @@ class LocalMapper {
     SE2 frame_from_keyframe;
     std::unique_ptr<KeyframeBatcher> batcher;
     std::vector<Eigen::Vector2d> observed;  // K, may repeat; deduplicated on close
+    // Per frame with observed cells: its pose, its seen coarse cells (keys of their centres) and
+    // its lines, for the negative evidence on close.
+    struct View {
+      SE2 body_from_kf;
+      Eigen::Vector2d origin;  // a cell centre: the lattice of the keys
+      std::unordered_map<int64_t, float> cells;  // key -> confidence
+      std::vector<LineFeature> lines;  // K
+    };
+    std::vector<View> views;
   };
   LocalKeyframe Close();
 

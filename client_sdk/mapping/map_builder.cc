@@ -22,7 +22,7 @@ MapBuilder::MapBuilder(MapBuilderOptions options)
     : options_(options), odometry_(options.odometry), local_mapper_(options.local_mapping),
       graph_(options.graph) {}
 
-void MapBuilder::AddFrame(const FrameFeatures& frame, const std::vector<Eigen::Vector2d>& observed) {
+void MapBuilder::AddFrame(const FrameFeatures& frame, const std::vector<ObservedCell>& observed) {
   const OdometryResult odom = odometry_.ProcessFrame(frame);
   ++stats_.frames;
   stats_.frames_registered += odom.registered;

@@ -107,7 +107,7 @@ class MapBuilder {
   void AddWheel(const WheelSample& s) { odometry_.AddWheel(s); }
   // One frame's features (body frame), after the IMU and wheel samples up to its time, and
   // optionally the body-frame cells it saw (ObservedCells), for the keyframes' masks.
-  void AddFrame(const FrameFeatures& frame, const std::vector<Eigen::Vector2d>& observed_cells = {});
+  void AddFrame(const FrameFeatures& frame, const std::vector<ObservedCell>& observed_cells = {});
   // Closes the last keyframe and solves the graph a last time.
   void Finish();
 

@@ -150,7 +150,7 @@ struct Session::Impl {
   }
   // Map update with one localized (or carried) frame.
   absl::Status MapFrame(const FrameFeatures& features, const LocalizationResult& r,
-                        const std::vector<Eigen::Vector2d>& observed) {
+                        const std::vector<ObservedCell>& observed) {
     const double step = have_fix ? (r.predicted.translation() - last_pose.translation()).norm() : 0.0;
     if (r.valid && in_stretch) {
       // The frames before this one belong to the stretch: close its open keyframe first.
@@ -364,7 +364,8 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
       // First visit: no map to register to; the builder's optimized pose, moved to the hint.
       const LocalMapperOptions mo;
       s.first_visit->AddFrame(features, ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
-                                                      mo.observed_cell_m, mo.observed_min_fraction));
+                                                      mo.observed_cell_m, mo.observed_min_fraction,
+                                                      s.front_end->stitcher().confidence()));
       const std::vector<StampedPose> traj = s.first_visit->Trajectory(true);
       r.timestamp_ns = t;
       r.world_from_body = s.hint * SE2::FromIsometry3(traj.back().world_from_body);
@@ -396,7 +397,8 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
         const LocalMapperOptions& mo = s.mapper->options();
         RETURN_IF_ERROR(s.MapFrame(features, r,
                                    ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
-                                                 mo.observed_cell_m, mo.observed_min_fraction)));
+                                                 mo.observed_cell_m, mo.observed_min_fraction,
+                                                 s.front_end->stitcher().confidence())));
       } else {
         if (std::optional<LocalKeyframe> closed = s.mapper->Flush()) RETURN_IF_ERROR(s.Closed(*closed));
         // A start-up the localizer withdrew: the keyframes held since its fix hang from a pose

@@ -44,12 +44,17 @@ struct MapArgs {
 };
 
 // Development aid for tuning the back end: the front end's per-frame features as raw
-// records (timestamp, point count, line count, points, lines), so repeated runs skip the
-// front end. The file is only meaningful for the data set and build that wrote it: every
+// records (timestamp, point, line and observed-cell counts, points, lines, cells), so
+// repeated runs skip the front end. The file is only meaningful for the data set and build that wrote it: every
 // record is checked against the file's size and the data set's frame timestamps, and a file
 // that fails is an error (delete it to rebuild), never silently replaced.
-absl::StatusOr<std::vector<FrameFeatures>> ReadFeaturesCache(const std::string& path,
-                                                             const std::vector<int64_t>& frame_timestamps) {
+struct CachedFrame {
+  FrameFeatures features;
+  std::vector<ObservedCell> observed_cells;  // body frame (ObservedCells)
+};
+
+absl::StatusOr<std::vector<CachedFrame>> ReadFeaturesCache(const std::string& path,
+                                                           const std::vector<int64_t>& frame_timestamps) {
   std::error_code ec;
   const uint64_t size = std::filesystem::file_size(path, ec);
   if (ec) return absl::NotFoundError(absl::StrCat("features cache ", path, ": ", ec.message()));
@@ -59,43 +64,51 @@ absl::StatusOr<std::vector<FrameFeatures>> ReadFeaturesCache(const std::string& 
     return absl::DataLossError(absl::StrCat("features cache ", path, ": record ", k, " ", why,
                                             " (written for another data set or build? delete it to rebuild)"));
   };
-  std::vector<FrameFeatures> out;
+  std::vector<CachedFrame> out;
   uint64_t offset = 0;
-  constexpr uint64_t kHeader = sizeof(int64_t) + 2 * sizeof(uint64_t);
+  constexpr uint64_t kHeader = sizeof(int64_t) + 3 * sizeof(uint64_t);
   while (offset < size) {
     const size_t k = out.size();
     if (size - offset < kHeader) return bad(k, "is truncated");
-    FrameFeatures ff;
-    uint64_t np = 0, nl = 0;
+    CachedFrame cf;
+    FrameFeatures& ff = cf.features;
+    uint64_t np = 0, nl = 0, nc = 0;
     if (std::fread(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f.get()) != 1 ||
-        std::fread(&np, sizeof(np), 1, f.get()) != 1 || std::fread(&nl, sizeof(nl), 1, f.get()) != 1)
+        std::fread(&np, sizeof(np), 1, f.get()) != 1 || std::fread(&nl, sizeof(nl), 1, f.get()) != 1 ||
+        std::fread(&nc, sizeof(nc), 1, f.get()) != 1)
       return bad(k, "cannot be read");
     offset += kHeader;
     const uint64_t left = size - offset;
-    if (np > left / sizeof(ContourPoint) || nl > left / sizeof(LineFeature) ||
-        np * sizeof(ContourPoint) + nl * sizeof(LineFeature) > left)
-      return bad(k, absl::StrCat("claims ", np, " points and ", nl, " lines, more than the file holds"));
+    if (np > left / sizeof(ContourPoint) || nl > left / sizeof(LineFeature) || nc > left / sizeof(ObservedCell) ||
+        np * sizeof(ContourPoint) + nl * sizeof(LineFeature) + nc * sizeof(ObservedCell) > left)
+      return bad(k, absl::StrCat("claims ", np, " points, ", nl, " lines and ", nc,
+                                 " observed cells, more than the file holds"));
     if (k >= frame_timestamps.size()) return bad(k, "is beyond the data set's frames");
     if (ff.timestamp_ns != frame_timestamps[k])
       return bad(k, absl::StrCat("has timestamp ", ff.timestamp_ns, ", the data set's frame ", frame_timestamps[k]));
     ff.points.resize(np);
     ff.lines.resize(nl);
+    cf.observed_cells.resize(nc);
     if (std::fread(ff.points.data(), sizeof(ContourPoint), np, f.get()) != np ||
-        std::fread(ff.lines.data(), sizeof(LineFeature), nl, f.get()) != nl)
+        std::fread(ff.lines.data(), sizeof(LineFeature), nl, f.get()) != nl ||
+        std::fread(cf.observed_cells.data(), sizeof(ObservedCell), nc, f.get()) != nc)
       return bad(k, "cannot be read");
-    offset += np * sizeof(ContourPoint) + nl * sizeof(LineFeature);
-    out.push_back(std::move(ff));
+    offset += np * sizeof(ContourPoint) + nl * sizeof(LineFeature) + nc * sizeof(ObservedCell);
+    out.push_back(std::move(cf));
   }
   if (out.empty()) return absl::DataLossError(absl::StrCat("features cache ", path, " is empty; delete it to rebuild"));
   return out;
 }
 
-bool AppendFeaturesCache(std::FILE* f, const FrameFeatures& ff) {
-  const uint64_t np = ff.points.size(), nl = ff.lines.size();
+bool AppendFeaturesCache(std::FILE* f, const CachedFrame& cf) {
+  const FrameFeatures& ff = cf.features;
+  const uint64_t np = ff.points.size(), nl = ff.lines.size(), nc = cf.observed_cells.size();
   return std::fwrite(&ff.timestamp_ns, sizeof(ff.timestamp_ns), 1, f) == 1 &&
          std::fwrite(&np, sizeof(np), 1, f) == 1 && std::fwrite(&nl, sizeof(nl), 1, f) == 1 &&
+         std::fwrite(&nc, sizeof(nc), 1, f) == 1 &&
          std::fwrite(ff.points.data(), sizeof(ContourPoint), np, f) == np &&
-         std::fwrite(ff.lines.data(), sizeof(LineFeature), nl, f) == nl;
+         std::fwrite(ff.lines.data(), sizeof(LineFeature), nl, f) == nl &&
+         std::fwrite(cf.observed_cells.data(), sizeof(ObservedCell), nc, f) == nc;
 }
 
 absl::Status RunMap(const MapArgs& a) {
@@ -106,7 +119,7 @@ absl::Status RunMap(const MapArgs& a) {
   if (ec) return absl::PermissionDeniedError(absl::StrCat("cannot create ", a.out, ": ", ec.message()));
   // --features-cache: read when the file exists, else written beside it and renamed into
   // place once every frame is in (an interrupted run leaves no partial cache).
-  std::vector<FrameFeatures> cached;
+  std::vector<CachedFrame> cached;
   const bool from_cache = !a.features_cache.empty() && std::filesystem::exists(a.features_cache);
   if (from_cache) {
     auto read = ReadFeaturesCache(a.features_cache, ds->frame_timestamps());
@@ -144,15 +157,18 @@ absl::Status RunMap(const MapArgs& a) {
   for (size_t i = 0; i < n; ++i) {
     const int64_t t = ds->frame_timestamps()[i];
     sensors.FeedUntil(t, builder);
-    FrameFeatures computed;
-    const FrameFeatures* features = from_cache ? &cached[i] : &computed;
+    CachedFrame computed;
+    const CachedFrame* frame = from_cache ? &cached[i] : &computed;
+    const FrameFeatures* features = &frame->features;
     if (!from_cache) {
       auto images = LoadFrameImages(*ds, i);
       if (!images.ok()) return images.status();
       fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
       auto processed = fe->Process(*images, t);
       if (!processed.ok()) return processed.status();
-      computed = std::move(*processed);
+      computed.features = std::move(*processed);
+      computed.observed_cells = ObservedCells(fe->last_bev_label(), fe->grid(), options.local_mapping.observed_cell_m,
+                                              options.local_mapping.observed_min_fraction, fe->stitcher().confidence());
       if (cache_out != nullptr && !AppendFeaturesCache(cache_out, computed)) {
         std::fclose(cache_out);
         std::filesystem::remove(cache_tmp, ec);
@@ -162,9 +178,9 @@ absl::Status RunMap(const MapArgs& a) {
     if (a.oracle_poses) {  // evaluation only; the pose within 60 ms
       const StampedPose* gt = NearestPose(ds->ground_truth(), t, 60'000'000);
       if (gt == nullptr) return absl::NotFoundError(absl::StrCat("no ground-truth pose near frame ", i));
-      oracle.AddFrame(*features, gt->Planar());
+      oracle.AddFrame(*features, gt->Planar(), frame->observed_cells);
     } else {
-      builder.AddFrame(*features);
+      builder.AddFrame(*features, frame->observed_cells);
     }
     if ((i + 1) % 25 == 0 || i + 1 == n) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -297,6 +313,10 @@ void RegisterMapCommand(CLI::App& app) {
   cmd->add_option("--loop-submap-keyframes", args->builder.loop_submap_keyframes,
                   "Keyframes on either side of a loop candidate (and before the current one) in its submap");
   cmd->add_option("--min-map-log-odds", args->builder.min_map_log_odds, "Global map: minimum log-odds of a line");
+  cmd->add_option("--miss-log-odds", args->builder.local_mapping.miss_log_odds,
+                  "Keyframes: log-odds a line loses per frame that saw its place without observing it (0 = off)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--min-map-observations", args->builder.min_map_observations,
                   "Global map: minimum observations of a line");
   cmd->add_option("--loop-max-correction-m", args->builder.loop_max_correction_m,
