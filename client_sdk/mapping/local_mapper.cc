@@ -86,6 +86,11 @@ std::vector<ObservedCell> ObservedCells(const cv::Mat& label, const BevGrid& gri
   return out;
 }
 
+std::vector<ObservedCell> ObservedCells(const FrontEnd& front_end, const LocalMapperOptions& options) {
+  return ObservedCells(front_end.last_bev_label(), front_end.grid(), options.observed_cell_m,
+                       options.observed_min_fraction, front_end.stitcher().confidence());
+}
+
 std::optional<LocalKeyframe> LocalMapper::AddFrame(const FrameFeatures& frame, const SE2& pose,
                                                    const std::vector<ObservedCell>& observed) {
   std::optional<LocalKeyframe> closed;

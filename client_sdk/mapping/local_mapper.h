@@ -21,6 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/frontend/bev.h"
+#include "common/frontend/front_end.h"
 #include "common/fusion/line_batch.h"
 #include "common/geometry/features.h"
 #include "common/geometry/se2.h"
@@ -74,6 +75,9 @@ struct ObservedCell {
 // stitcher's per-cell confidence (BevStitcher::confidence()).
 std::vector<ObservedCell> ObservedCells(const cv::Mat& bev_label, const BevGrid& grid, double cell_m,
                                         double min_fraction, const cv::Mat& confidence = {});
+// The same for the front end's last frame, with its confidence, at the mapper's resolution:
+// what every caller of LocalMapper::AddFrame passes.
+std::vector<ObservedCell> ObservedCells(const FrontEnd& front_end, const LocalMapperOptions& options);
 
 class LocalMapper {
  public:

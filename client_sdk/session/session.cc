@@ -363,9 +363,7 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
     if (s.first_visit && !s.first_visit_done) {
       // First visit: no map to register to; the builder's optimized pose, moved to the hint.
       const LocalMapperOptions mo;
-      s.first_visit->AddFrame(features, ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
-                                                      mo.observed_cell_m, mo.observed_min_fraction,
-                                                      s.front_end->stitcher().confidence()));
+      s.first_visit->AddFrame(features, ObservedCells(*s.front_end, mo));
       const std::vector<StampedPose> traj = s.first_visit->Trajectory(true);
       r.timestamp_ns = t;
       r.world_from_body = s.hint * SE2::FromIsometry3(traj.back().world_from_body);
@@ -396,9 +394,7 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
       if (r.status != LocalizationStatus::kInitializing) {
         const LocalMapperOptions& mo = s.mapper->options();
         RETURN_IF_ERROR(s.MapFrame(features, r,
-                                   ObservedCells(s.front_end->last_bev_label(), s.front_end->grid(),
-                                                 mo.observed_cell_m, mo.observed_min_fraction,
-                                                 s.front_end->stitcher().confidence())));
+                                   ObservedCells(*s.front_end, mo)));
       } else {
         if (std::optional<LocalKeyframe> closed = s.mapper->Flush()) RETURN_IF_ERROR(s.Closed(*closed));
         // A start-up the localizer withdrew: the keyframes held since its fix hang from a pose

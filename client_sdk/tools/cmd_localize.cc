@@ -70,7 +70,7 @@ absl::Status RunGtMap(const GtMapArgs& a) {
     fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
     auto features = fe->Process(*images, t);
     if (!features.ok()) return features.status();
-    mapper.AddFrame(*features, gt->Planar());
+    mapper.AddFrame(*features, gt->Planar(), ObservedCells(*fe, LocalMapperOptions{}));
     if ((i + 1) % 25 == 0 || i + 1 == n) {
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       std::fprintf(stderr, "\rgtmap: frame %zu/%zu  keyframes %zu  %.1f s", i + 1, n, mapper.num_keyframes(), s);

@@ -167,8 +167,7 @@ absl::Status RunMap(const MapArgs& a) {
       auto processed = fe->Process(*images, t);
       if (!processed.ok()) return processed.status();
       computed.features = std::move(*processed);
-      computed.observed_cells = ObservedCells(fe->last_bev_label(), fe->grid(), options.local_mapping.observed_cell_m,
-                                              options.local_mapping.observed_min_fraction, fe->stitcher().confidence());
+      computed.observed_cells = ObservedCells(*fe, options.local_mapping);
       if (cache_out != nullptr && !AppendFeaturesCache(cache_out, computed)) {
         std::fclose(cache_out);
         std::filesystem::remove(cache_tmp, ec);

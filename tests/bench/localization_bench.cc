@@ -53,6 +53,7 @@ struct Pass {
   std::string dir;
   Dataset ds;
   std::vector<FrameFeatures> frames;
+  std::vector<std::vector<ObservedCell>> observed;  // per frame, for the keyframes' negative evidence
   std::vector<SE2> gt;
   std::vector<double> frontend_ms;
 };
@@ -74,7 +75,7 @@ absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segm
   if (!seg.ok()) return seg.status();
   auto fe = FrontEnd::Create(ds->rig(), FrontEndOptions{}, std::move(*seg));
   if (!fe.ok()) return fe.status();
-  Pass pass{dir, std::move(*ds), {}, {}, {}};
+  Pass pass{dir, std::move(*ds), {}, {}, {}, {}};
   const size_t n = max_frames > 0 ? std::min<size_t>(max_frames, pass.ds.num_frames()) : pass.ds.num_frames();
   SensorCursor sensors(pass.ds);
   for (size_t i = 0; i < n; ++i) {
@@ -94,6 +95,7 @@ absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segm
     if (!f.ok()) return f.status();
     pass.frontend_ms.push_back(Ms(t0, Clock::now()));
     pass.frames.push_back(std::move(*f));
+    pass.observed.push_back(ObservedCells(*fe, LocalMapperOptions{}));
     pass.gt.push_back(*gt);
     if ((i + 1) % 25 == 0 || i + 1 == n) std::fprintf(stderr, "\rfront end %s: %zu/%zu", dir.c_str(), i + 1, n);
   }
@@ -161,7 +163,8 @@ int Main(int argc, char** argv) {
   // Both maps from the mapping pass's frames at the ground-truth poses.
   const auto m0 = Clock::now();
   KnownPoseMapper ours_mapper;
-  for (size_t i = 0; i < map_pass->frames.size(); ++i) ours_mapper.AddFrame(map_pass->frames[i], map_pass->gt[i]);
+  for (size_t i = 0; i < map_pass->frames.size(); ++i)
+    ours_mapper.AddFrame(map_pass->frames[i], map_pass->gt[i], map_pass->observed[i]);
   const std::vector<MapLine> lines = ours_mapper.Finish();
   size_t tile_bytes = 0;
   const MapFile map = MapFileFromLines(lines, "bench", 0, kDefaultTileSizeM, 1, &tile_bytes);

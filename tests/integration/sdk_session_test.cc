@@ -58,10 +58,7 @@ void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames) {
       fe->AddWheel(v.wheels()[wheel]);
     auto features = fe->Process(f.images, f.timestamp_ns);
     ASSERT_TRUE(features.ok());
-    const auto& mo = mapper.options();
-    if (auto kf = mapper.AddFrame(*features, Planar(f.world_from_body),
-                                  ObservedCells(fe->last_bev_label(), fe->grid(), mo.observed_cell_m,
-                                                mo.observed_min_fraction)))
+    if (auto kf = mapper.AddFrame(*features, Planar(f.world_from_body), ObservedCells(*fe, mapper.options())))
       add(*kf);
   }
   if (auto kf = mapper.Flush()) add(*kf);
