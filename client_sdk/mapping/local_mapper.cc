@@ -150,7 +150,8 @@ LocalKeyframe LocalMapper::Close() {
       const double weight = std::clamp((cell->second - c0) / span, 0.0, 1.0);
       if (weight <= 0.0) continue;
       const bool found = std::any_of(v.lines.begin(), v.lines.end(), [&](const LineFeature& l) {
-        return l.normal.dot(batch.fused.normal) >= min_cos && PointSegmentDistance(mid, l.p0, l.p1) <= options_.miss_radius_m;
+        return l.normal.dot(batch.fused.normal) >= min_cos &&
+               PointSegmentDistance(mid, l.p0, l.p1) <= options_.miss_radius_m;
       });
       if (!found) batch.log_odds -= weight * options_.miss_log_odds;
     }

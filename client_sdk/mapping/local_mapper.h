@@ -5,8 +5,9 @@
 // evidence. The same masks give each batch negative evidence within its keyframe: every frame
 // that saw the batch's middle and found no line there subtracts `miss_log_odds`, so a false
 // line the front end finds in a few of the frames that see its place (glare beside a parked
-// car's shadow, the rim of a stain) loses the votes a marking edge keeps. Used by the first-visit map builder (poses from odometry) and by the vehicle's
-// map update during localization (poses in the map frame).
+// car's shadow, the rim of a stain) loses the votes a marking edge keeps. Used by the
+// first-visit map builder (poses from odometry) and by the vehicle's map update during
+// localization (poses in the map frame).
 //
 // Frames: poses are `frame_from_body` in one fixed frame F (odometry or world); keyframe
 // lines are in the keyframe frame K. Thread safety: not thread safe.
