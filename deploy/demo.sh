@@ -20,7 +20,7 @@ echo "== 2/4 build the map (front end, odometry, keyframes, loop closure, pose g
 echo "== 3/4 evaluate against ground truth"
 "$bin/lessmap" eval traj --est out/demo_map/trajectory.tum --gt out/demo_dataset/groundtruth.tum
 "$bin/lessmap" eval map --map out/demo_map/map.lmap --world out/demo_dataset/world.geojson \
-  --traj out/demo_map/trajectory.tum --gt out/demo_dataset/groundtruth.tum
+  --traj out/demo_map/trajectory.tum --gt out/demo_dataset/groundtruth.tum --calib out/demo_dataset/calib
 
 fleet_ok=0
 if [ "${LESSMAP_DEMO_FLEET:-1}" != 0 ]; then
