@@ -45,9 +45,10 @@ struct MapArgs {
 
 // Development aid for tuning the back end: the front end's per-frame features as raw
 // records (timestamp, point, line and observed-cell counts, points, lines, cells), so
-// repeated runs skip the front end. The file is only meaningful for the data set and build that wrote it: every
-// record is checked against the file's size and the data set's frame timestamps, and a file
-// that fails is an error (delete it to rebuild), never silently replaced.
+// repeated runs skip the front end. The file is only meaningful for the data set and build
+// that wrote it: every record is checked against the file's size and the data set's frame
+// timestamps, and a file that fails is an error (delete it to rebuild), never silently
+// replaced.
 struct CachedFrame {
   FrameFeatures features;
   std::vector<ObservedCell> observed_cells;  // body frame (ObservedCells)
