@@ -7,9 +7,12 @@
 
 namespace lessmap {
 
-SE2 AlignPoints2D(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
+namespace {
+
+Similarity2D Umeyama2D(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b,
+                       bool with_scale) {
   const size_t n = std::min(a.size(), b.size());
-  if (n == 0) return SE2();
+  if (n == 0) return {};
   Eigen::Vector2d ma = Eigen::Vector2d::Zero(), mb = Eigen::Vector2d::Zero();
   for (size_t i = 0; i < n; ++i) {
     ma += a[i];
@@ -23,8 +26,24 @@ SE2 AlignPoints2D(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen
   Eigen::Matrix2d s = Eigen::Matrix2d::Identity();
   if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) s(1, 1) = -1;
   const Eigen::Matrix2d r = svd.matrixU() * s * svd.matrixV().transpose();
-  const Eigen::Vector2d t = mb - r * ma;
-  return SE2(t, std::atan2(r(1, 0), r(0, 0)));
+  Similarity2D out;
+  if (with_scale) {
+    double var_a = 0.0;
+    for (size_t i = 0; i < n; ++i) var_a += (a[i] - ma).squaredNorm();
+    if (var_a > 0.0) out.scale = (svd.singularValues().asDiagonal() * s).trace() / var_a;
+  }
+  out.rigid = SE2(mb - out.scale * (r * ma), std::atan2(r(1, 0), r(0, 0)));
+  return out;
+}
+
+}  // namespace
+
+SE2 AlignPoints2D(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
+  return Umeyama2D(a, b, false).rigid;
+}
+
+Similarity2D AlignPoints2DSimilarity(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
+  return Umeyama2D(a, b, true);
 }
 
 absl::StatusOr<TrajectoryErrors> EvaluateTrajectory(const std::vector<StampedPose>& est,

@@ -36,4 +36,15 @@ absl::StatusOr<TrajectoryErrors> EvaluateTrajectory(const std::vector<StampedPos
 // Best rigid 2D transform `b_from_a` minimizing sum |b_i - T a_i|^2 (Umeyama, no scale).
 SE2 AlignPoints2D(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
 
+// b = scale * R(yaw) a + t: the best such fit (Umeyama with scale). A map whose poses need
+// scale > 1 to match the truth is too small by (scale - 1).
+struct Similarity2D {
+  double scale = 1.0;
+  SE2 rigid;  // R and t
+  Eigen::Vector2d operator()(const Eigen::Vector2d& a) const {
+    return rigid.rotation() * (scale * a) + rigid.translation();
+  }
+};
+Similarity2D AlignPoints2DSimilarity(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
+
 }  // namespace lessmap

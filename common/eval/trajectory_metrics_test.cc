@@ -51,3 +51,34 @@ TEST(TrajectoryMetrics, NoTimeOverlapIsAnError) {
 
 }  // namespace
 }  // namespace lessmap
+
+namespace lessmap {
+namespace {
+
+// A map 0.5 % too small, turned and shifted: the similarity fit finds the scale, the rotation
+// and the shift, and leaves only the noise; the rigid fit cannot remove the scale.
+TEST(TrajectoryMetrics, SimilarityFitRecoversScale) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.002);
+  const SE2 truth_from_map(4.0, -2.0, 0.3);
+  std::vector<Eigen::Vector2d> map, truth;
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector2d t(0.35 * i - 30.0, 12.0 * std::sin(0.05 * i));  // a 70 m drive
+    map.push_back(t / 1.005);
+    truth.push_back(truth_from_map * t + Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  const Similarity2D s = AlignPoints2DSimilarity(map, truth);
+  EXPECT_NEAR(s.scale, 1.005, 1e-4);
+  EXPECT_NEAR(s.rigid.yaw(), 0.3, 1e-4);
+  double sim_sq = 0.0, rigid_sq = 0.0;
+  const SE2 rigid = AlignPoints2D(map, truth);
+  for (size_t i = 0; i < map.size(); ++i) {
+    sim_sq += (s(map[i]) - truth[i]).squaredNorm();
+    rigid_sq += (rigid * map[i] - truth[i]).squaredNorm();
+  }
+  EXPECT_LT(std::sqrt(sim_sq / map.size()), 0.004);   // the noise only
+  EXPECT_GT(std::sqrt(rigid_sq / map.size()), 0.03);  // 0.5 % of a 70 m drive remains
+}
+
+}  // namespace
+}  // namespace lessmap

@@ -642,6 +642,7 @@ void FleetRunner::ScoreRepaint(const std::vector<DriveOutput>& drives, const std
 void FleetRunner::SplitErrors() {
   constexpr double kCellM = 4.0;
   std::map<std::pair<int, int>, std::vector<Eigen::Vector2d>> cells;
+  std::vector<Eigen::Vector2d> estimates, truths;
   for (size_t r = 0; r < drives_.size(); ++r) {
     if (report_.rounds[r].repainted) continue;
     for (const DriveOutput& d : drives_[r]) {
@@ -649,8 +650,11 @@ void FleetRunner::SplitErrors() {
       for (const FrameRecord& f : d.frames) {
         if (f.status != sdk::PoseStatus::kLocalized) continue;
         const Eigen::Vector2d p = f.truth.translation();
+        const Eigen::Vector2d e = (report_.world_from_map * f.estimate).translation();
         cells[{static_cast<int>(std::floor(p.x() / kCellM)), static_cast<int>(std::floor(p.y() / kCellM))}].push_back(
-            (report_.world_from_map * f.estimate).translation() - p);
+            e - p);
+        estimates.push_back(e);
+        truths.push_back(p);
       }
     }
   }
@@ -672,6 +676,11 @@ void FleetRunner::SplitErrors() {
   s.total_rmse_m = std::sqrt(total / s.frames);
   s.shared_rmse_m = std::sqrt(shared / s.frames);
   s.residual_rmse_m = std::sqrt(residual / s.frames);
+  const Similarity2D sim = AlignPoints2DSimilarity(estimates, truths);
+  double sq = 0.0;
+  for (size_t i = 0; i < estimates.size(); ++i) sq += (sim(estimates[i]) - truths[i]).squaredNorm();
+  s.scale = sim.scale;
+  s.similarity_rmse_m = std::sqrt(sq / static_cast<double>(estimates.size()));
 }
 
 absl::Status FleetRunner::RenderPng(const RoundReport& round, const std::vector<DriveOutput>& drives,
@@ -909,6 +918,10 @@ std::string FormatReport(const FleetReport& rep, const FleetOptions& o) {
                               "per drive (localization, calibration): RMSE %.1f cm; %d frames in %d cells\n",
                           100 * rep.split.shared_rmse_m, 100 * rep.split.residual_rmse_m, rep.split.frames,
                           rep.split.cells);
+    absl::StrAppendFormat(&s, "    of which scale: the merged map is %.2f %% too %s (a fit with scale instead of the rigid "
+                              "alignment: RMSE %.1f cm)\n",
+                          100 * std::abs(rep.split.scale - 1.0), rep.split.scale >= 1.0 ? "small" : "large",
+                          100 * rep.split.similarity_rmse_m);
   }
   // Map update in the changed regions: the first repainted round vs the last.
   const RoundReport* first_rp = nullptr;

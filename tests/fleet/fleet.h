@@ -120,6 +120,10 @@ struct ErrorSplit {
   double total_rmse_m = 0.0;
   double shared_rmse_m = 0.0;    // of the cells' mean error vectors, per frame
   double residual_rmse_m = 0.0;  // of frame error minus its cell's mean
+  // The map's scale against the truth: a similarity fit of the same estimates (after the one
+  // alignment) onto the true positions; > 1 means the map is too small. Evaluation only.
+  double scale = 1.0;
+  double similarity_rmse_m = 0.0;  // left after that fit
 };
 
 struct FleetReport {
