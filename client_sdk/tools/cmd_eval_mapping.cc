@@ -93,14 +93,12 @@ absl::Status RunEvalMap(const MapEvalArgs& a) {
   // Seen edges: the front end's visibility test with the rig of --calib and the default
   // front-end grid, confidence threshold and footprint.
   VisibilityTest visible;
-  std::optional<BevStitcher> stitcher;
-  std::optional<Rig> rig;
+  std::optional<BevStitcher> stitcher;  // the evaluator holds a reference to it
   std::unique_ptr<FrontEndEvaluator> visibility;
   if (!a.calib.empty()) {
     if (route.empty()) return absl::InvalidArgumentError("--calib needs --gt (the route the edges are seen from)");
-    auto r = ReadRig(a.calib);
-    if (!r.ok()) return r.status();
-    rig = std::move(*r);
+    auto rig = ReadRig(a.calib);
+    if (!rig.ok()) return rig.status();
     const FrontEndOptions fe;
     auto s = BevStitcher::Create(*rig, fe.grid, fe.ipm, fe.stitch);
     if (!s.ok()) return s.status();

@@ -28,6 +28,29 @@ void Sample(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double step, Fn&
   for (int i = 0; i < n; ++i) fn(a + (b - a) * ((i + 0.5) / n), len / n);
 }
 
+// Route poses at least `step_m` apart (the first always) and an index of their positions
+// (each a 1 mm segment) that yields the poses within `reach_m` of a point.
+struct RouteSamples {
+  std::vector<SE2> poses;
+  SegmentIndex index;
+};
+
+RouteSamples SampleRoute(const std::vector<StampedPose>& route, double step_m, double reach_m) {
+  RouteSamples out;
+  std::vector<LineFeature> segs;
+  for (const StampedPose& p : route) {
+    const SE2 pose = p.Planar();
+    if (!out.poses.empty() && (out.poses.back().translation() - pose.translation()).norm() < step_m) continue;
+    out.poses.push_back(pose);
+    LineFeature f;
+    f.p0 = pose.translation();
+    f.p1 = f.p0 + Eigen::Vector2d(1e-3, 0);
+    segs.push_back(f);
+  }
+  if (!segs.empty()) out.index.Build(segs, 1.0, reach_m);
+  return out;
+}
+
 int Bin(double d) {
   return std::min(MapEvalResult::kHistogramBins - 1, static_cast<int>(std::floor(d / 0.01)));
 }
@@ -87,46 +110,18 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
 
   // Reachable edges: near the route (subsampled every ~0.5 m); seen edges: visible from a
   // route pose (every seen_step_m).
-  std::vector<Eigen::Vector2d> route_pts;
-  for (const StampedPose& p : route) {
-    const Eigen::Vector2d q = p.Planar().translation();
-    if (route_pts.empty() || (route_pts.back() - q).norm() > 0.5) route_pts.push_back(q);
-  }
-  std::vector<SE2> seen_poses;
-  std::vector<LineFeature> seen_segs;
-  if (visible) {
-    for (const StampedPose& p : route) {
-      const SE2 pose = p.Planar();
-      if (!seen_poses.empty() && (seen_poses.back().translation() - pose.translation()).norm() < o.seen_step_m)
-        continue;
-      seen_poses.push_back(pose);
-      LineFeature f;
-      f.p0 = pose.translation();
-      f.p1 = f.p0 + Eigen::Vector2d(1e-3, 0);
-      seen_segs.push_back(f);
-    }
-  }
-  SegmentIndex seen_index;
-  if (!seen_segs.empty()) seen_index.Build(seen_segs, 1.0, o.reach_m);
-  LineFeature dummy;
-  std::vector<LineFeature> route_segs;
-  for (const auto& q : route_pts) {
-    dummy.p0 = q;
-    dummy.p1 = q + Eigen::Vector2d(1e-3, 0);
-    route_segs.push_back(dummy);
-  }
-  SegmentIndex route_index;
-  route_index.Build(route_segs, 1.0, o.reach_m);
+  const RouteSamples near_route = SampleRoute(route, 0.5, o.reach_m);
+  const RouteSamples seen_from = visible ? SampleRoute(route, o.seen_step_m, o.reach_m) : RouteSamples{};
   double covered = 0.0;
   for (size_t i = 0; i < edges.size(); ++i) {
     Sample(edges[i].p0, edges[i].p1, o.sample_step_m, [&](const Eigen::Vector2d& p, double w) {
       int band = 0;
-      if (!route_pts.empty()) {
+      if (!near_route.poses.empty()) {
         double best_sq = o.reach_m * o.reach_m;
         bool near = false;
-        const SegmentIndex::Range r = route_index.Candidates(p);
+        const SegmentIndex::Range r = near_route.index.Candidates(p);
         for (const int32_t* it = r.begin; it != r.end; ++it) {
-          const double dsq = route_index.SegmentDistanceSq(*it, p);
+          const double dsq = near_route.index.SegmentDistanceSq(*it, p);
           if (dsq <= best_sq) {
             best_sq = dsq;
             near = true;
@@ -144,10 +139,10 @@ MapEvalResult EvaluateMap(const std::vector<MapLine>& map, const GroundTruth& tr
         covered += w;
         res.covered_band_m[band] += w;
       }
-      if (seen_segs.empty()) return;
-      const SegmentIndex::Range r = seen_index.Candidates(p);
+      if (seen_from.poses.empty()) return;
+      const SegmentIndex::Range r = seen_from.index.Candidates(p);
       for (const int32_t* it = r.begin; it != r.end; ++it) {
-        if (!visible(p, seen_poses[*it])) continue;
+        if (!visible(p, seen_from.poses[*it])) continue;
         res.seen_edge_length_m += w;
         if (d <= o.tolerance_m) res.seen_covered_m += w;
         break;
