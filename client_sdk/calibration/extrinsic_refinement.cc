@@ -37,8 +37,9 @@ constexpr double kInlierLossTolerance = 0.02;
 
 int LabelSlot(Label l) { return l == Label::kYellowPaint ? 1 : 0; }
 
-// Ground point of camera ray `ray` (camera frame) under the correction `delta`:
-// p' = t + s R Exp(delta) ray, s = -t_z / (R Exp(delta) ray)_z.
+// Ground point of camera ray `ray` (camera frame) under the correction `delta` (rotation
+// vector, then the camera's height change): p' = t + s R Exp(delta) ray,
+// s = -(t_z + delta[3]) / (R Exp(delta) ray)_z.
 template <typename T>
 void CorrectedGroundPoint(const Eigen::Matrix3d& r, const Eigen::Vector3d& t,
                           const Eigen::Vector3d& ray, const T* delta, T out[2]) {
@@ -47,7 +48,7 @@ void CorrectedGroundPoint(const Eigen::Matrix3d& r, const Eigen::Vector3d& t,
   ceres::AngleAxisRotatePoint(delta, ray_t, er);
   T d[3];
   for (int i = 0; i < 3; ++i) d[i] = r(i, 0) * er[0] + r(i, 1) * er[1] + r(i, 2) * er[2];
-  const T s = T(-t.z()) / d[2];
+  const T s = -(T(t.z()) + delta[3]) / d[2];
   out[0] = T(t.x()) + s * d[0];
   out[1] = T(t.y()) + s * d[1];
 }
@@ -128,6 +129,19 @@ struct OdometryCost {
   Eigen::Matrix3d sqrt_info_;
 };
 
+// Zero-mean prior on one camera's correction: rotation vector / rot_sigma, height / height_sigma.
+struct CorrectionPriorCost {
+  CorrectionPriorCost(double rot_sigma, double height_sigma)
+      : inv_rot_(1.0 / rot_sigma), inv_height_(1.0 / height_sigma) {}
+  template <typename T>
+  bool operator()(const T* x, T* res) const {
+    for (int i = 0; i < 3; ++i) res[i] = inv_rot_ * x[i];
+    res[3] = inv_height_ * x[3];
+    return true;
+  }
+  double inv_rot_, inv_height_;
+};
+
 // Zero-mean prior: residual = x / sigma (N components).
 template <int N>
 struct ZeroPriorCost {
@@ -168,7 +182,7 @@ class Refiner {
   Refiner(const Rig& rig, const ExtrinsicRefinementOptions& o) : rig_(rig), o_(o) {
     for (const CameraInfo& c : rig.cameras)
       cams_.push_back({c.body_from_camera.linear(), c.body_from_camera.translation()});
-    deltas_.assign(cams_.size(), {0.0, 0.0, 0.0});
+    deltas_.assign(cams_.size(), {0.0, 0.0, 0.0, 0.0});
     estimated_.assign(cams_.size(), true);
   }
 
@@ -254,7 +268,7 @@ class Refiner {
     if (per_camera) *per_camera = CountPerCamera(matches);
   }
 
-  const std::vector<std::array<double, 3>>& deltas() const { return deltas_; }
+  const std::vector<std::array<double, 4>>& deltas() const { return deltas_; }
   const std::vector<bool>& estimated() const { return estimated_; }
   double bias() const { return bias_; }
 
@@ -346,11 +360,11 @@ class Refiner {
       const PointData& pi = fk.points[m.i];
       const PointData& pj = fl.points[m.j];
       if (pi.camera == pj.camera) {
-        auto* cost = new ceres::AutoDiffCostFunction<SameCameraCost, 1, 3, 3, 3>(new SameCameraCost(
+        auto* cost = new ceres::AutoDiffCostFunction<SameCameraCost, 1, 3, 3, 4>(new SameCameraCost(
             cams_[pi.camera], pi.ray, cams_[pj.camera], pj.ray, pj.normal, inv_sigma));
         problem.AddResidualBlock(cost, &huber, fk.pose.data(), fl.pose.data(), deltas_[pi.camera].data());
       } else {
-        auto* cost = new ceres::AutoDiffCostFunction<CrossCameraCost, 1, 3, 3, 3, 3>(new CrossCameraCost(
+        auto* cost = new ceres::AutoDiffCostFunction<CrossCameraCost, 1, 3, 3, 4, 4>(new CrossCameraCost(
             cams_[pi.camera], pi.ray, cams_[pj.camera], pj.ray, pj.normal, inv_sigma));
         problem.AddResidualBlock(cost, &huber, fk.pose.data(), fl.pose.data(),
                                  deltas_[pi.camera].data(), deltas_[pj.camera].data());
@@ -365,10 +379,16 @@ class Refiner {
                              nullptr, &bias_);
     for (size_t c = 0; c < cams_.size(); ++c) {
       if (!problem.HasParameterBlock(deltas_[c].data())) continue;
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ZeroPriorCost<3>, 3, 3>(
-                                   new ZeroPriorCost<3>(o_.rotation_prior_sigma_rad)),
+      const bool free_height = o_.height_prior_sigma_m > 0.0;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<CorrectionPriorCost, 4, 4>(
+                                   new CorrectionPriorCost(o_.rotation_prior_sigma_rad,
+                                                           free_height ? o_.height_prior_sigma_m : 1.0)),
                                nullptr, deltas_[c].data());
-      if (!calibrate || !estimated_[c]) problem.SetParameterBlockConstant(deltas_[c].data());
+      if (!calibrate || !estimated_[c]) {
+        problem.SetParameterBlockConstant(deltas_[c].data());
+      } else if (!free_height) {
+        problem.SetManifold(deltas_[c].data(), new ceres::SubsetManifold(4, {3}));  // height held
+      }
     }
     // Gauge: the data and odometry are all relative, so the first frame defines the frame.
     if (problem.HasParameterBlock(frames_[0].pose.data()))
@@ -388,7 +408,7 @@ class Refiner {
   std::vector<CameraGeometry> cams_;
   std::vector<FrameData> frames_;
   std::vector<std::pair<PreintegratedMotion, Eigen::Matrix3d>> motions_;  // k -> k+1, sqrt info
-  std::vector<std::array<double, 3>> deltas_;
+  std::vector<std::array<double, 4>> deltas_;  // rotation vector, height change
   std::vector<bool> estimated_;
   double bias_ = 0.0;
 };
@@ -545,6 +565,7 @@ absl::StatusOr<ExtrinsicRefinementResult> RefineExtrinsics(
     const auto& d = refiner.deltas()[c];
     CameraCorrection& cc = result.cameras[c];
     cc.rotation_rad = Eigen::Vector3d(d[0], d[1], d[2]);
+    cc.height_m = d[3];
     cc.angle_deg = cc.rotation_rad.norm() * kRadToDeg;
     cc.num_residuals = per_camera[c];
     cc.estimated = refiner.estimated()[c];
@@ -568,6 +589,8 @@ absl::StatusOr<ExtrinsicRefinementResult> RefineExtrinsics(
                       result.inliers_after >= (1.0 - kInlierLossTolerance) * result.inliers_before;
   if (!better) return finish(CalibrationQuality::kNoImprovement, stats);
   result.rig = ApplyRotationCorrections(written_rig, rotations);
+  for (size_t c = 0; c < result.cameras.size(); ++c)
+    result.rig.cameras[c].body_from_camera.translation().z() += result.cameras[c].height_m;
   return finish(CalibrationQuality::kAccepted, stats);
 }
 

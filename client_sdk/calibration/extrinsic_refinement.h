@@ -9,17 +9,19 @@
 //
 // Method (one joint least-squares problem, refreshed correspondences, ICP style):
 //   unknowns   delta_c (rotation vector, camera frame, body_from_camera' = body_from_camera *
-//              Exp(delta_c)) for every camera, the SE(2) pose of every selected frame (first
-//              one fixed: gauge) and the gyro z bias;
+//              Exp(delta_c)) and, when height_prior_sigma_m > 0, h_c (the camera centre's
+//              height change; else h_c = 0) for every camera, the SE(2) pose of every selected frame (first one fixed: gauge) and the gyro
+//              z bias;
 //   model      a contour point p (B, z = 0) owned by camera c is the camera ray
 //              r = R_c^T (p - t_c); corrected, it meets the ground at
-//              p'(delta_c) = t_c + s R_c Exp(delta_c) r with s = -t_c,z / (R_c Exp(delta_c) r)_z;
+//              p'(delta_c, h_c) = t_c + s R_c Exp(delta_c) r with
+//              s = -(t_c,z + h_c) / (R_c Exp(delta_c) r)_z;
 //   residuals  point-to-line distance (the target point's contour normal) between the points
 //              of frame k and the nearest same-class point with an agreeing normal in frame
 //              k + g, for gaps g (frames 2, 5, 10, 20 by default), Huber loss; planar wheel +
 //              gyro preintegration between consecutive frames with its covariance (fixes
-//              scale and the common yaw of all cameras vs the direction of travel); a weak
-//              zero-mean prior on every delta_c.
+//              scale and the common yaw of all cameras vs the direction of travel); weak
+//              zero-mean priors on every delta_c and h_c.
 //   stages     A: poses and bias only (delta = 0): the written rig's best consistency;
 //              B: everything free, started from A. The correction is accepted only when B's
 //              residual RMS beats A's clearly; otherwise the written rig is kept.
@@ -95,6 +97,13 @@ struct ExtrinsicRefinementOptions {
   double huber_m = 0.03;
   // Priors: zero-mean rotation correction, gyro bias, wheel + gyro noise.
   double rotation_prior_sigma_rad = 1.0 * M_PI / 180.0;
+  // Camera heights: a fourth unknown per camera with this zero-mean prior (the written rig's
+  // tolerance); 0 holds them at the written values. A 1 cm height error is a 1 % scale error
+  // of that camera's ground. Held by default: freed (0.6 cm) on nine simulated worlds the
+  // mean ground error fell on six (dusk 4: 2.07 -> 0.87 cm) but a side camera's depression
+  // went wrong on three (sunny 3's right camera 3.6 % short across the car;
+  // tests/bench/RESULTS.md, session 12).
+  double height_prior_sigma_m = 0.0;
   double gyro_bias_sigma_radps = 0.005;
   PreintegrationNoise noise;
   // Acceptance: relative RMS improvement over the written rig, largest plausible correction,
@@ -117,6 +126,7 @@ const char* CalibrationQualityName(CalibrationQuality q);
 struct CameraCorrection {
   std::string name;
   Eigen::Vector3d rotation_rad = Eigen::Vector3d::Zero();  // delta_c, camera frame
+  double height_m = 0.0;  // change of the camera centre's height (body z)
   double angle_deg = 0.0;
   int num_residuals = 0;  // point-to-line residuals involving this camera (last stage)
   bool estimated = false;  // false: too little data, held at zero

@@ -262,6 +262,34 @@ TEST(ExtrinsicRefinementTest, LeavesAnExactRigNearlyUnchanged) {
   for (const CameraCorrection& c : r->cameras) EXPECT_LT(c.angle_deg, 0.05) << c.name;
 }
 
+TEST(ExtrinsicRefinementTest, FreeHeightsRecoverAHeightErrorHeldHeightsStay) {
+  const Rig truth = TrueRig();
+  Rig written = truth;
+  written.cameras[0].body_from_camera.translation().z() += 0.01;  // front written 1 cm high
+  written.cameras[1].body_from_camera.translation().z() -= 0.01;  // rear 1 cm low
+  ExtrinsicRefinementOptions o = TestOptions();
+  const Drive drive = Simulate(truth, written, 11.0, 9);
+  const std::vector<CalibrationFrame> frames = Selected(drive, o);
+  // Default: heights held at the written values.
+  auto held = RefineExtrinsics(written, frames, drive.imu, drive.wheel, o);
+  ASSERT_TRUE(held.ok()) << held.status();
+  for (size_t c = 0; c < truth.cameras.size(); ++c) {
+    EXPECT_EQ(held->cameras[c].height_m, 0.0) << truth.cameras[c].name;
+    EXPECT_EQ(held->rig.cameras[c].body_from_camera.translation().z(),
+              written.cameras[c].body_from_camera.translation().z());
+  }
+  o.height_prior_sigma_m = 0.01;
+  auto r = RefineExtrinsics(written, frames, drive.imu, drive.wheel, o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_EQ(r->quality, CalibrationQuality::kAccepted) << r->message;
+  EXPECT_NEAR(r->cameras[0].height_m, -0.01, 0.003) << r->message;
+  EXPECT_NEAR(r->cameras[1].height_m, 0.01, 0.003) << r->message;
+  for (size_t c = 0; c < 2; ++c) {
+    const double before = GroundError(written, truth, c), after = GroundError(r->rig, truth, c);
+    EXPECT_LT(after, 0.5 * before) << truth.cameras[c].name << " " << before << " -> " << after;
+  }
+}
+
 TEST(ExtrinsicRefinementTest, KeepsTheWrittenRigWithTooLittleData) {
   const Rig truth = TrueRig();
   const Rig written = PerturbedRig(truth, 0.5, 0.0, 9);

@@ -32,11 +32,13 @@ absl::Status RunCalib(const CalibArgs& a) {
   auto r = SelfCalibrate(*ds, a.fe);
   if (!r.ok()) return r.status();
   std::cout << CalibrationSummary(*r) << "\n";
-  std::printf("%-8s %9s %28s %9s\n", "camera", "angle_deg", "rotation_vector_deg (camera)", "residuals");
+  std::printf("%-8s %9s %28s %10s %9s\n", "camera", "angle_deg", "rotation_vector_deg (camera)", "height_cm",
+              "residuals");
   for (const CameraCorrection& c : r->cameras)
-    std::printf("%-8s %9.3f   [%7.3f %7.3f %7.3f] %12d%s\n", c.name.c_str(), c.angle_deg,
+    std::printf("%-8s %9.3f   [%7.3f %7.3f %7.3f] %10.2f %12d%s\n", c.name.c_str(), c.angle_deg,
                 c.rotation_rad.x() * kRadToDeg, c.rotation_rad.y() * kRadToDeg,
-                c.rotation_rad.z() * kRadToDeg, c.num_residuals, c.estimated ? "" : " held");
+                c.rotation_rad.z() * kRadToDeg, 100.0 * c.height_m, c.num_residuals,
+                c.estimated ? "" : " held");
   if (auto st = WriteRig(r->rig, a.out_dir); !st.ok()) return st;
   std::cout << "wrote " << a.out_dir << "/rig.yaml ("
             << (r->accepted() ? "refined rig" : "written rig unchanged") << ")\n";
@@ -56,6 +58,7 @@ absl::Status RunCalib(const CalibArgs& a) {
     for (const CameraCorrection& c : r->cameras)
       j["cameras"].push_back({{"name", c.name},
                               {"angle_deg", c.angle_deg},
+                              {"height_m", c.height_m},
                               {"rotation_rad", {c.rotation_rad.x(), c.rotation_rad.y(), c.rotation_rad.z()}},
                               {"residuals", c.num_residuals},
                               {"estimated", c.estimated}});

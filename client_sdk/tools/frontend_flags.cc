@@ -25,6 +25,13 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
   cmd->add_option("--calib-spacing", flags->calib_spacing_m,
                   "least rear-axle travel between two --self-calibrate frames [m]")
       ->check(CLI::Range(0.0, 5.0));
+  cmd->add_option("--calib-rotation-sigma", flags->calib_rotation_sigma_deg,
+                  "prior on each camera's rotation correction in --self-calibrate [deg]")
+      ->check(CLI::Range(0.01, 10.0));
+  cmd->add_option("--calib-height-sigma", flags->calib_height_sigma_m,
+                  "prior on each camera's height change in --self-calibrate [m]; 0 holds the "
+                  "written heights")
+      ->check(CLI::Range(0.0, 0.1));
   cmd->add_flag("--imu-attitude,!--no-imu-attitude", flags->imu_attitude,
                 "project to the ground with the body pitch/roll estimated from the IMU and "
                 "wheels (default on)");
@@ -63,6 +70,8 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
   ExtrinsicRefinementOptions options;
   options.max_frames = flags.calib_frames;
   options.min_frame_motion_m = flags.calib_spacing_m;
+  options.rotation_prior_sigma_rad = flags.calib_rotation_sigma_deg * M_PI / 180.0;
+  options.height_prior_sigma_m = flags.calib_height_sigma_m;
   auto result = SelfCalibrateDrive(
       dataset.rig(), *fe, dataset.frame_timestamps(), dataset.imu(), dataset.wheel(),
       [&dataset](size_t i) { return LoadFrameImages(dataset, i); }, options,

@@ -1,6 +1,7 @@
 // Flags and helpers shared by the subcommands that run the perception front end.
 #pragma once
 
+#include <cmath>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -24,6 +25,10 @@ struct FrontEndFlags {
   bool self_calibrate = true;
   int calib_frames = ExtrinsicRefinementOptions{}.max_frames;
   double calib_spacing_m = ExtrinsicRefinementOptions{}.min_frame_motion_m;
+  // The written rig's tolerance: the calibration's zero-mean priors on each camera's rotation
+  // correction and height change (0 m: heights held).
+  double calib_rotation_sigma_deg = ExtrinsicRefinementOptions{}.rotation_prior_sigma_rad * 180.0 / M_PI;
+  double calib_height_sigma_m = ExtrinsicRefinementOptions{}.height_prior_sigma_m;
   // Body pitch/roll from the data set's IMU and wheels in the projection to the ground
   // (FrontEnd::AddImu / AddWheel); off: the nominal level body.
   bool imu_attitude = true;
@@ -35,7 +40,8 @@ struct FrontEndFlags {
 };
 
 // Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate,
-// --calib-frames, --calib-spacing, --[no-]imu-attitude and --[no-]calib-imu-attitude to `cmd`.
+// --calib-frames, --calib-spacing, --calib-rotation-sigma, --calib-height-sigma,
+// --[no-]imu-attitude and --[no-]calib-imu-attitude to `cmd`.
 void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 
 // Builds the front end for the data set's calibration, refined first by SelfCalibrate()
