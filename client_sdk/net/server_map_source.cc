@@ -18,7 +18,7 @@ absl::StatusOr<std::unique_ptr<ServerMapSource>> ServerMapSource::Create(ServerM
   if (!cache.ok()) return cache.status();
   s->cache_ = std::move(*cache);
   s->client_ = std::make_unique<MapClient>(s->options_.server);
-  if (s->options_.background) s->thread_ = std::thread([p = s.get()] { p->Run(); });
+  if (s->options_.mode == FetchMode::kBackground) s->thread_ = std::thread([p = s.get()] { p->Run(); });
   return s;
 }
 
@@ -102,7 +102,10 @@ absl::StatusOr<MapView> ServerMapSource::Query(const Eigen::Vector2d& c, double 
     }
     interest_ = c;
     interest_radius_m_ = r;
-    if (!Covered(c, r) && options_.background) {
+    if (!Covered(c, r) && options_.mode == FetchMode::kCallerThread) {
+      // Known offline: the cache at once (AdvanceClock retries when due).
+      if (reachable_ || finished_ == 0) RefreshRound(lock);
+    } else if (!Covered(c, r) && options_.mode == FetchMode::kBackground) {
       want_fetch_ = true;
       wake_.notify_all();
       // Known offline: answer from the cache at once. Else wait for one fetch round that
@@ -120,8 +123,8 @@ absl::StatusOr<MapView> ServerMapSource::Query(const Eigen::Vector2d& c, double 
 }
 
 void ServerMapSource::AdvanceClock(int64_t t_ns) {
-  if (!options_.background) return;
-  std::lock_guard<std::mutex> lock(mu_);
+  if (options_.mode == FetchMode::kManual) return;
+  std::unique_lock<std::mutex> lock(mu_);
   if (!sensor_clock_) {
     sensor_clock_ = true;
     next_due_ns_ = t_ns + std::chrono::nanoseconds(options_.refresh_period).count();
@@ -130,6 +133,10 @@ void ServerMapSource::AdvanceClock(int64_t t_ns) {
   if (clock_ns_ >= next_due_ns_ && started_ == finished_) {
     // The next due time is set when this round finishes (refresh or retry period).
     next_due_ns_ = std::numeric_limits<int64_t>::max();
+    if (options_.mode == FetchMode::kCallerThread) {
+      RefreshRound(lock);
+      return;
+    }
     want_fetch_ = true;
     wake_.notify_all();
   }
@@ -150,27 +157,31 @@ void ServerMapSource::Run() {
       wake_.wait_for(lock, period, [&] { return stop_ || want_fetch_; });
     }
     if (stop_) break;
-    want_fetch_ = false;
-    if (!interest_) {
-      if (sensor_clock_) next_due_ns_ = clock_ns_ + std::chrono::nanoseconds(options_.refresh_period).count();
-      continue;
-    }
-    const Eigen::Vector2d center = *interest_;
-    const Eigen::Vector2d heading = heading_;
-    const double radius = interest_radius_m_ * std::sqrt(2.0) + options_.fetch_margin_m;
-    const uint64_t round = ++started_;
-    lock.unlock();
-    absl::Status st = Fetch(center, radius);
-    if (st.ok() && options_.prefetch_ahead_m > 0.0 && heading.squaredNorm() > 0.0) {
-      Fetch(center + options_.prefetch_ahead_m * heading, radius).IgnoreError();
-    }
-    lock.lock();
-    finished_ = round;
-    if (sensor_clock_) {
-      next_due_ns_ = clock_ns_ + std::chrono::nanoseconds(st.ok() ? options_.refresh_period : options_.retry_period).count();
-    }
-    fetched_.notify_all();
+    RefreshRound(lock);
   }
+}
+
+void ServerMapSource::RefreshRound(std::unique_lock<std::mutex>& lock) {
+  want_fetch_ = false;
+  if (!interest_) {
+    if (sensor_clock_) next_due_ns_ = clock_ns_ + std::chrono::nanoseconds(options_.refresh_period).count();
+    return;
+  }
+  const Eigen::Vector2d center = *interest_;
+  const Eigen::Vector2d heading = heading_;
+  const double radius = interest_radius_m_ * std::sqrt(2.0) + options_.fetch_margin_m;
+  const uint64_t round = ++started_;
+  lock.unlock();
+  absl::Status st = Fetch(center, radius);
+  if (st.ok() && options_.prefetch_ahead_m > 0.0 && heading.squaredNorm() > 0.0) {
+    Fetch(center + options_.prefetch_ahead_m * heading, radius).IgnoreError();
+  }
+  lock.lock();
+  finished_ = round;
+  if (sensor_clock_) {
+    next_due_ns_ = clock_ns_ + std::chrono::nanoseconds(st.ok() ? options_.refresh_period : options_.retry_period).count();
+  }
+  fetched_.notify_all();
 }
 
 }  // namespace lessmap::net

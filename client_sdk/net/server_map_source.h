@@ -10,6 +10,10 @@
 //     when moving, one more centred `prefetch_ahead_m` ahead along the direction of motion.
 //     New or changed tiles are stored, dropped keys removed; while the server is unreachable
 //     it retries every `retry_period`.
+//   FetchMode::kCallerThread: the same refresh rounds, run inside Query and AdvanceClock on
+//     the caller's thread instead (no thread): what the map holds at each frame then depends
+//     on the sensor time only, so a replayed log gives the same result on every run and
+//     machine. kManual: no automatic fetch at all; callers use Fetch().
 //   Clock: periods run on the wall clock until the first AdvanceClock(t); from then on on the
 //     caller's sensor time (the session passes every frame's timestamp), so a log replayed
 //     faster than real time refreshes, and notices an unreachable server, after the same
@@ -35,6 +39,12 @@
 
 namespace lessmap::net {
 
+enum class FetchMode {
+  kBackground,    // a fetcher thread (vehicles)
+  kCallerThread,  // refresh rounds on the caller's thread, on sensor time (deterministic replay)
+  kManual,        // callers use Fetch() (tests, tools)
+};
+
 struct ServerMapSourceOptions {
   MapClientOptions server;
   std::string site;
@@ -49,7 +59,7 @@ struct ServerMapSourceOptions {
   std::chrono::milliseconds rpc_deadline{2000};
   std::chrono::milliseconds refresh_period{2000};
   std::chrono::milliseconds retry_period{500};
-  bool background = true;  // false: no thread; callers use Fetch() (tests, tools)
+  FetchMode mode = FetchMode::kBackground;
 };
 
 struct FetchStats {
@@ -86,6 +96,9 @@ class ServerMapSource final : public MapSource {
  private:
   explicit ServerMapSource(ServerMapSourceOptions options) : options_(std::move(options)) {}
   void Run();
+  // One refresh round around the interest (fetch, prefetch ahead), `lock` (on mu_) held on
+  // entry and exit, released during the requests.
+  void RefreshRound(std::unique_lock<std::mutex>& lock);
   bool Covered(const Eigen::Vector2d& center, double radius_m) const;  // mu_ held
 
   ServerMapSourceOptions options_;

@@ -123,8 +123,31 @@ absl::StatusOr<std::string> UploadQueue::Enqueue(const std::vector<MapKeyframe>&
   return id;
 }
 
+bool UploadQueue::SendPending() {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (thread_.joinable()) {
+    kick_ = true;
+    wake_.notify_all();
+    return pending_.empty();
+  }
+  for (;;) {
+    const SendResult r = SendHead(lock);
+    if (r != SendResult::kDone) return r == SendResult::kEmpty;
+  }
+}
+
 bool UploadQueue::Flush(std::chrono::milliseconds timeout) {
   std::unique_lock<std::mutex> lock(mu_);
+  if (!thread_.joinable()) {
+    lock.unlock();
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    bool empty = SendPending();
+    while (!empty && std::chrono::steady_clock::now() + options_.initial_backoff < deadline) {
+      std::this_thread::sleep_for(options_.initial_backoff);
+      empty = SendPending();
+    }
+    return empty;
+  }
   kick_ = true;
   wake_.notify_all();
   return drained_.wait_for(lock, timeout, [&] { return pending_.empty(); });
@@ -149,6 +172,44 @@ std::vector<std::string> UploadQueue::PendingIds() const {
   return ids;
 }
 
+UploadQueue::SendResult UploadQueue::SendHead(std::unique_lock<std::mutex>& lock) {
+  if (pending_.empty()) return SendResult::kEmpty;
+  const Pending head = pending_.front();
+  in_flight_ = head.seq;
+  lock.unlock();
+
+  absl::StatusOr<UploadAck> ack = absl::DataLossError("unreadable");
+  v1::UploadKeyframesRequest r;
+  auto bytes = ReadWholeFile(PathOf(head.seq));
+  if (bytes.ok() && r.ParseFromString(*bytes)) ack = sender_(r);
+  const bool retry = !ack.ok() && bytes.ok() && IsRetryable(ack.status());
+  if (ack.ok()) {
+    RemoveFileDurable(PathOf(head.seq), options_.fsync).IgnoreError();
+  } else if (!retry) {
+    std::fprintf(stderr, "lessmap upload queue: upload %s rejected (%s), moved to failed/\n",
+                 head.upload_id.c_str(), ack.status().ToString().c_str());
+    std::error_code ec;
+    fs::rename(PathOf(head.seq), fs::path(options_.dir) / "failed" / fs::path(PathOf(head.seq)).filename(), ec);
+  }
+
+  lock.lock();
+  in_flight_ = 0;
+  if (retry) {
+    ++stats_.retries;
+    return SendResult::kRetry;
+  }
+  auto it = std::find_if(pending_.begin(), pending_.end(), [&](const Pending& p) { return p.seq == head.seq; });
+  if (it != pending_.end()) pending_.erase(it);
+  if (ack.ok()) {
+    ++stats_.acked;
+    stats_.duplicates += ack->duplicate;
+  } else {
+    ++stats_.failed;
+  }
+  if (pending_.empty()) drained_.notify_all();
+  return SendResult::kDone;
+}
+
 void UploadQueue::Run() {
   using Ms = std::chrono::duration<double, std::milli>;
   double backoff_ms = static_cast<double>(options_.initial_backoff.count());
@@ -156,41 +217,10 @@ void UploadQueue::Run() {
   while (!stop_) {
     wake_.wait(lock, [&] { return stop_ || !pending_.empty(); });
     if (stop_) break;
-    const Pending head = pending_.front();
-    in_flight_ = head.seq;
-    lock.unlock();
-
-    absl::StatusOr<UploadAck> ack = absl::DataLossError("unreadable");
-    v1::UploadKeyframesRequest r;
-    auto bytes = ReadWholeFile(PathOf(head.seq));
-    if (bytes.ok() && r.ParseFromString(*bytes)) ack = sender_(r);
-    const bool retry = !ack.ok() && bytes.ok() && IsRetryable(ack.status());
-    if (ack.ok()) {
-      RemoveFileDurable(PathOf(head.seq), options_.fsync).IgnoreError();
-    } else if (!retry) {
-      std::fprintf(stderr, "lessmap upload queue: upload %s rejected (%s), moved to failed/\n",
-                   head.upload_id.c_str(), ack.status().ToString().c_str());
-      std::error_code ec;
-      fs::rename(PathOf(head.seq), fs::path(options_.dir) / "failed" / fs::path(PathOf(head.seq)).filename(), ec);
-    }
-
-    lock.lock();
-    in_flight_ = 0;
-    if (!retry) {
-      auto it = std::find_if(pending_.begin(), pending_.end(),
-                             [&](const Pending& p) { return p.seq == head.seq; });
-      if (it != pending_.end()) pending_.erase(it);
-      if (ack.ok()) {
-        ++stats_.acked;
-        stats_.duplicates += ack->duplicate;
-      } else {
-        ++stats_.failed;
-      }
+    if (SendHead(lock) != SendResult::kRetry) {
       backoff_ms = static_cast<double>(options_.initial_backoff.count());
-      if (pending_.empty()) drained_.notify_all();
       continue;
     }
-    ++stats_.retries;
     std::uniform_real_distribution<double> u(1.0 - std::clamp(options_.jitter, 0.0, 1.0), 1.0);
     const double wait_ms = backoff_ms * u(rng_);
     stats_.last_backoff_s = wait_ms / 1000.0;

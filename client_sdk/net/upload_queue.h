@@ -14,6 +14,10 @@
 //     the one in flight), logs a warning and counts it in stats().dropped: fresh map
 //     evidence is worth more than old, and the vehicle never blocks on a full queue.
 //   Restart: Open() picks up every pending file with its original upload id.
+//   Without the sender thread (start_sender false, Start() never called) SendPending()
+//     delivers on the caller's thread and Flush() retries there: a replayed log then lands
+//     its uploads at the same points of the drive on every run (FetchMode::kCallerThread's
+//     counterpart).
 //
 // Thread safety: all methods are thread safe.
 #pragma once
@@ -83,8 +87,13 @@ class UploadQueue {
   absl::StatusOr<std::string> Enqueue(const std::vector<MapKeyframe>& keyframes);
   // Starts the sender thread if options.start_sender was false.
   void Start();
+  // Without the sender thread: sends the pending uploads in order on this thread until the
+  // queue is empty (true) or one attempt fails with a retryable error (false). With the
+  // thread running it only wakes the thread and returns whether the queue is empty.
+  bool SendPending();
   // Waits until nothing is pending or `timeout` passed; true when empty. Cuts a running
-  // backoff short once.
+  // backoff short once. Without the sender thread it sends here, retrying after
+  // `initial_backoff` until the timeout.
   bool Flush(std::chrono::milliseconds timeout);
 
   UploadQueueStats stats() const;
@@ -102,6 +111,10 @@ class UploadQueue {
   absl::Status Load();
   std::string PathOf(uint64_t seq) const;
   void Run();
+  enum class SendResult { kEmpty, kDone, kRetry };
+  // One attempt at the oldest pending upload (kDone: acked or moved to failed/). `lock` (on
+  // mu_) held on entry and exit, released during the request.
+  SendResult SendHead(std::unique_lock<std::mutex>& lock);
 
   const UploadQueueOptions options_;
   UploadSender sender_;

@@ -122,6 +122,43 @@ TEST(UploadQueue, RetriesWithBackoffAndALostAckIsNotDuplicated) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(UploadQueue, WithoutTheSenderThreadSendPendingDeliversOnTheCallersThread) {
+  const std::string dir = TempDir("caller");
+  FakeServer server;
+  std::set<std::thread::id> threads;
+  const UploadSender inner = server.Sender();
+  UploadQueueOptions opts = Options(dir);
+  opts.start_sender = false;
+  auto q = UploadQueue::Open(opts, [&](const v1::UploadKeyframesRequest& r) {
+    threads.insert(std::this_thread::get_id());
+    return inner(r);
+  });
+  ASSERT_TRUE(q.ok());
+  std::vector<std::string> ids;
+  for (uint64_t i = 1; i <= 3; ++i) ids.push_back(*(*q)->Enqueue(Batch(i)));
+  EXPECT_EQ(server.calls, 0);  // nothing is sent behind the caller's back
+  server.down = true;
+  EXPECT_FALSE((*q)->SendPending());  // one attempt, retryable: stops there
+  EXPECT_EQ(server.calls, 1);
+  EXPECT_EQ((*q)->stats().retries, 1);
+  EXPECT_EQ((*q)->pending(), 3u);
+  server.down = false;
+  EXPECT_TRUE((*q)->SendPending());  // all of them, in order, before it returns
+  ASSERT_EQ(server.received.size(), 3u);
+  for (size_t i = 0; i < ids.size(); ++i) EXPECT_EQ(server.received[i].upload_id(), ids[i]);
+  EXPECT_EQ((*q)->stats().acked, 3);
+  EXPECT_EQ(threads, std::set<std::thread::id>{std::this_thread::get_id()});
+  // Flush without the thread retries here until the server answers.
+  ASSERT_TRUE((*q)->Enqueue(Batch(4)).ok());
+  server.down = true;
+  EXPECT_FALSE((*q)->Flush(milliseconds(30)));
+  EXPECT_EQ((*q)->pending(), 1u);
+  server.down = false;
+  EXPECT_TRUE((*q)->Flush(milliseconds(1000)));
+  EXPECT_EQ(server.merged.size(), 4u);
+  std::filesystem::remove_all(dir);
+}
+
 TEST(UploadQueue, BackoffGrowsWhileTheServerIsDown) {
   const std::string dir = TempDir("backoff");
   FakeServer server;

@@ -30,6 +30,9 @@ const char* PoseStatusName(PoseStatus s) {
   return "?";
 }
 
+// synchronous_network: sensor time between two upload attempts while the server refuses.
+constexpr int64_t kSynchronousUploadRetryNs = 500'000'000;
+
 struct Session::Impl {
   SessionOptions options;
   Rig rig;
@@ -57,6 +60,7 @@ struct Session::Impl {
   double open_s_m = 0.0;
   uint64_t next_keyframe_id = 1;
   std::vector<MapKeyframe> batch;
+  int64_t upload_due_ns = 0;  // synchronous_network: sensor time of the next upload attempt
 
   // Map update through unlocalized stretches (ODOMETRY_ONLY, LOST: an unmapped aisle, a
   // repainted area): the vehicle keeps mapping from the pose the odometry carries. Keyframes
@@ -267,6 +271,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     mo.site = o.server.site;
     mo.level = o.server.level;
     mo.cache_dir = o.server.cache_dir;
+    if (o.synchronous_network) mo.mode = net::FetchMode::kCallerThread;
     ASSIGN_OR_RETURN(std::unique_ptr<net::ServerMapSource> source, net::ServerMapSource::Create(mo));
     impl->server_map = source.get();
     impl->map = std::move(source);
@@ -287,6 +292,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     qo.site = o.server.site;
     qo.level = o.server.level;
     qo.max_pending = o.max_pending_uploads;
+    qo.start_sender = !o.synchronous_network;
     ASSIGN_OR_RETURN(impl->queue, net::UploadQueue::Open(qo, net::MakeServerSender(impl->upload_client.get())));
   }
   // The map around the hint before the first frame (the localizer's start-up search runs at
@@ -403,6 +409,10 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
         s.in_stretch = false;
         s.have_fix = false;
       }
+    }
+    if (s.queue && s.options.synchronous_network && t >= s.upload_due_ns && s.queue->pending() > 0 &&
+        !s.queue->SendPending()) {
+      s.upload_due_ns = t + kSynchronousUploadRetryNs;
     }
     ++s.stats.frames;
     s.stats.localized_frames += pose.status == PoseStatus::kLocalized;

@@ -277,12 +277,21 @@ struct DriveOutput {
 // The vehicles of a round drive in lockstep: each frame index starts for all of them at
 // once, as cars on the lot at the same time do, so a fault one vehicle injects (the server
 // stopped) meets the others at the same point of their drives on any machine. A vehicle
-// whose drive ends or fails leaves.
+// whose drive ends or fails leaves. `ordered`: within a frame index the vehicles also take
+// turns in index order (Arrive waits for the turn, EndFrame passes it on), so their requests
+// reach the server in the same order on every run.
 class Lockstep {
  public:
-  explicit Lockstep(int vehicles) : n_(vehicles) {}
-  void Arrive() {
+  Lockstep(int vehicles, bool ordered) : n_(vehicles), ordered_(ordered) {
+    for (int v = 0; v < vehicles; ++v) active_.push_back(v);
+  }
+  bool ordered() const { return ordered_; }
+  void Arrive(int vehicle) {
     std::unique_lock<std::mutex> lock(mu_);
+    if (ordered_) {
+      cv_.wait(lock, [&] { return active_[turn_] == vehicle; });
+      return;
+    }
     const uint64_t gen = gen_;
     if (++count_ >= n_) {
       Release();
@@ -290,10 +299,33 @@ class Lockstep {
       cv_.wait(lock, [&] { return gen_ != gen; });
     }
   }
-  void Leave() {
+  // Ordered: the turn goes to the next vehicle. Call after Arrive, once the frame is done.
+  void EndFrame() {
+    if (!ordered_) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    turn_ = (turn_ + 1) % active_.size();
+    cv_.notify_all();
+  }
+  // Ordered: true when no other vehicle is left.
+  bool Alone() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return active_.size() <= 1;
+  }
+  void Leave(int vehicle) {
     std::lock_guard<std::mutex> lock(mu_);
     --n_;
-    if (count_ > 0 && count_ >= n_) Release();
+    const auto it = std::find(active_.begin(), active_.end(), vehicle);
+    if (it != active_.end()) {
+      const size_t i = static_cast<size_t>(it - active_.begin());
+      active_.erase(it);
+      if (i < turn_) --turn_;
+      if (turn_ >= active_.size()) turn_ = 0;
+    }
+    if (ordered_) {
+      cv_.notify_all();
+    } else if (count_ > 0 && count_ >= n_) {
+      Release();
+    }
   }
 
  private:
@@ -305,8 +337,11 @@ class Lockstep {
   std::mutex mu_;
   std::condition_variable cv_;
   int n_;
+  const bool ordered_;
   int count_ = 0;
   uint64_t gen_ = 0;
+  std::vector<int> active_;  // ordered: vehicles still driving, in turn order
+  size_t turn_ = 0;          // index into active_
 };
 
 class FleetRunner {
@@ -322,6 +357,10 @@ class FleetRunner {
     o_.progress(line);
   }
   DriveOutput Drive(const DriveSpec& spec, Lockstep* lockstep);
+  // Deterministic runs: after the fault injection's stop or start command, waits (at most
+  // 20 s) until the server answers, or no longer does, so no request races its shutdown or
+  // start-up.
+  void WaitForServer(bool up);
   // The vehicle's rig: self-calibrated on its first drive (then kept), or the written one.
   absl::StatusOr<Rig> VehicleRig(const std::string& vehicle_id, sim::SimVehicle& v);
   absl::StatusOr<std::vector<MapLine>> MapLines();
@@ -379,13 +418,14 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   // another vehicle restarts) or on an early return.
   struct Leave {
     Lockstep* l;
+    int vehicle;
     bool left = false;
     void Now() {
-      if (!left) l->Leave();
+      if (!left) l->Leave(vehicle);
       left = true;
     }
     ~Leave() { Now(); }
-  } leave{lockstep};
+  } leave{lockstep, spec.vehicle};
   DriveOutput out;
   DriveReport& rep = out.report;
   const FleetVehicle& fv = o_.vehicles[spec.vehicle];
@@ -449,6 +489,7 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   opt.first_visit_heading_from_registration = o_.self_calibrate;
   opt.queue_dir = (vdir / "queue").string();
   opt.bev_cell_m = o_.bev_cell_m;
+  opt.synchronous_network = o_.deterministic;
   auto session = sdk::Session::Create(opt);
   if (!session.ok()) {
     out.status = session.status();
@@ -466,14 +507,16 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   std::vector<double> frame_ms;
   const auto t0 = Clock::now();
   for (int64_t i = 0; i < n; ++i) {
-    lockstep->Arrive();  // frame 0: every vehicle of the round is calibrated and connected
+    lockstep->Arrive(spec.vehicle);  // frame 0: every vehicle of the round is calibrated and connected
     if (i == stop_at) {
       Progress(absl::StrFormat("round %d %s: stopping the server (fault injection)", spec.round, fv.id));
       o_.stop_server();
+      if (lockstep->ordered()) WaitForServer(false);
     }
     if (i == start_at) {
       Progress(absl::StrFormat("round %d %s: restarting the server", spec.round, fv.id));
       o_.start_server();
+      if (lockstep->ordered()) WaitForServer(true);
     }
     const sim::SimFrame f = v.RenderFrame(i);
     for (; imu < v.imu().size() && v.imu()[imu].timestamp_ns <= f.timestamp_ns; ++imu) {
@@ -484,6 +527,7 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
     for (; wheel < v.wheels().size() && v.wheels()[wheel].timestamp_ns <= f.timestamp_ns; ++wheel)
       (void)s.AddWheel(v.wheels()[wheel].timestamp_ns, v.wheels()[wheel].speed_mps);
     auto pose = s.AddFrame(f.timestamp_ns, f.images);
+    lockstep->EndFrame();
     if (!pose.ok()) {
       out.status = absl::Status(pose.status().code(),
                                 absl::StrCat(fv.id, " frame ", i, ": ", pose.status().message()));
@@ -503,9 +547,20 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
                                std::chrono::duration<double>(Clock::now() - t0).count()));
     }
   }
+  absl::Status flushed = absl::DeadlineExceededError("not flushed");
+  if (lockstep->ordered()) {
+    // Delivered in turn, one attempt per turn, while the others still drive: the uploads land
+    // at the same point of their drives on every run, also after an outage.
+    for (;;) {
+      lockstep->Arrive(spec.vehicle);
+      flushed = s.Flush(std::chrono::milliseconds(0));
+      if (flushed.ok() || lockstep->Alone()) break;
+      lockstep->EndFrame();
+    }
+  }
   leave.Now();
   // A stopped server that never restarted would make Flush wait its whole timeout.
-  const absl::Status flushed = s.Flush(std::chrono::seconds(90));
+  if (!flushed.ok()) flushed = s.Flush(std::chrono::seconds(90));
   if (!flushed.ok()) Progress(absl::StrCat(fv.id, ": ", flushed.message()));
   const sdk::SessionStats st = s.stats();
   if (st.first_visit)
@@ -529,11 +584,25 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   return out;
 }
 
+void FleetRunner::WaitForServer(bool up) {
+  const auto deadline = Clock::now() + std::chrono::seconds(20);
+  while (Clock::now() < deadline) {
+    if (admin_.Stats(o_.site).ok() == up) {
+      // Back up: the vehicles' channels reconnect within their backoff (at most 1 s,
+      // net/map_client.h), so their next request does not fail by wall-clock chance.
+      if (up) std::this_thread::sleep_for(std::chrono::seconds(2));
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  Progress(absl::StrCat("the server did not ", up ? "come up" : "stop", " within 20 s"));
+}
+
 absl::StatusOr<std::vector<MapLine>> FleetRunner::MapLines() {
   net::ServerMapSourceOptions mo;
   mo.server = {o_.server, o_.vehicles[0].token};
   mo.site = o_.site;
-  mo.background = false;
+  mo.mode = net::FetchMode::kManual;
   mo.fsync = false;
   mo.rpc_deadline = std::chrono::milliseconds(10000);
   ASSIGN_OR_RETURN(std::unique_ptr<net::ServerMapSource> source, net::ServerMapSource::Create(mo));
@@ -750,7 +819,7 @@ absl::StatusOr<FleetReport> FleetRunner::Run() {
     Progress(absl::StrFormat("== round %d/%d: %d vehicle%s%s", r, o_.rounds, nv, nv > 1 ? "s" : "",
                              round.repainted ? ", lot repainted (" + o_.repaint_variant + ")" : ""));
     std::vector<DriveOutput> drives(specs.size());
-    Lockstep lockstep(static_cast<int>(specs.size()));
+    Lockstep lockstep(static_cast<int>(specs.size()), o_.deterministic);
     std::vector<std::thread> threads;
     for (size_t i = 0; i < specs.size(); ++i)
       threads.emplace_back([&, i] { drives[i] = Drive(specs[i], &lockstep); });

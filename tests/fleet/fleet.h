@@ -15,8 +15,9 @@
 // hint is its exact start (the site's surveyed entrance defines the map frame), every other
 // hint is the true start moved by `hint_offset`, as GNSS or an entrance would give it.
 //
-// Thread safety: RunFleet runs one thread per vehicle inside a round; callbacks are called
-// from those threads (progress under a lock, one line at a time).
+// Thread safety: RunFleet runs one thread per vehicle inside a round (taking turns when
+// deterministic); callbacks are called from those threads (progress under a lock, one line
+// at a time).
 #pragma once
 
 #include <array>
@@ -59,6 +60,12 @@ struct FleetOptions {
   // vehicle keeps its calibration; first visits then take heading from registration.
   bool self_calibrate = true;
   SE2 hint_offset = SE2(0.8, -0.6, 0.035);  // metres, metres, radians
+  // Deterministic: the vehicles of a round take their frames in turn (vehicle 0, 1, ... for
+  // every frame index) and each session fetches and uploads on its own thread on sensor time
+  // (SessionOptions::synchronous_network), so a run gives the same report on every machine.
+  // Off: the vehicles run concurrently with background network threads, as on the road,
+  // and the figures vary from run to run by thread timing.
+  bool deterministic = false;
   // Outputs: caches, queues, routes under work_dir; the map PNG (per round: _r<k> added).
   std::string work_dir;
   std::string png;

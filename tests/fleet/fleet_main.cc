@@ -76,6 +76,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app.add_flag("--self-calibrate,!--no-self-calibrate", o.self_calibrate,
                "refine each vehicle's camera rotations on its first drive (default on)");
+  app.add_flag("--deterministic", o.deterministic,
+               "vehicles take their frames in turn and fetch/upload on sensor time: the same report "
+               "on every run");
   app.add_flag("--quiet", quiet, "no progress lines");
   try {
     app.parse(argc, argv);

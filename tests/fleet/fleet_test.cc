@@ -76,6 +76,63 @@ TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
   std::filesystem::remove_all(dir);
 }
 
+// Two deterministic runs of the same fleet (fresh server, fresh work directory each), with an
+// outage: every per-drive figure is the same to the last bit, and so is the served map.
+TEST(Fleet, DeterministicRunsRepeatExactly) {
+  auto run = [](const std::string& name) -> absl::StatusOr<fleet::FleetReport> {
+    const std::string dir = TempDir(name);
+    const std::string db = dir + "/map.db";
+    fleet::FleetOptions o;
+    o.operator_token = MakeToken(db, "operator");
+    o.vehicles = {{"car-0", MakeToken(db, "vehicle", "car-0")}, {"car-1", MakeToken(db, "vehicle", "car-1")}};
+    o.server = "127.0.0.1:" + std::to_string(FreeLoopbackPort());
+    ServerProcess server(db);
+    server.set_listen(o.server);
+    server.Start();
+    o.deterministic = true;
+    o.rounds = 2;
+    o.repaint_round = 0;
+    o.max_frames = 120;
+    o.work_dir = dir + "/work";
+    o.outage_round = 2;
+    o.outage_from = 0.5;
+    o.outage_to = 0.75;
+    o.stop_server = [&] { server.Stop(); };
+    o.start_server = [&] { server.Start(); };
+    auto report = fleet::RunFleet(o);
+    server.Stop();
+    std::filesystem::remove_all(dir);
+    return report;
+  };
+  auto a = run("fleet_det_a");
+  ASSERT_TRUE(a.ok()) << a.status();
+  auto b = run("fleet_det_b");
+  ASSERT_TRUE(b.ok()) << b.status();
+  ASSERT_EQ(a->rounds.size(), 2u);
+  ASSERT_EQ(b->rounds.size(), 2u);
+  EXPECT_GT(a->rounds[1].drives[0].from_cache_frames, 0);  // the outage happened
+  for (size_t r = 0; r < a->rounds.size(); ++r) {
+    const fleet::RoundReport& ra = a->rounds[r];
+    const fleet::RoundReport& rb = b->rounds[r];
+    EXPECT_EQ(ra.version, rb.version) << "round " << r + 1;
+    EXPECT_EQ(ra.published_lines, rb.published_lines) << "round " << r + 1;
+    EXPECT_EQ(ra.tile_bytes, rb.tile_bytes) << "round " << r + 1;
+    EXPECT_EQ(ra.lines_added, rb.lines_added) << "round " << r + 1;
+    ASSERT_EQ(ra.drives.size(), rb.drives.size());
+    for (size_t v = 0; v < ra.drives.size(); ++v) {
+      const fleet::DriveReport& da = ra.drives[v];
+      const fleet::DriveReport& db = rb.drives[v];
+      EXPECT_EQ(da.status, db.status) << da.vehicle_id << " round " << r + 1;
+      EXPECT_EQ(da.from_cache_frames, db.from_cache_frames) << da.vehicle_id;
+      EXPECT_EQ(da.all.n, db.all.n) << da.vehicle_id;
+      EXPECT_EQ(da.all.rmse_m, db.all.rmse_m) << da.vehicle_id << " round " << r + 1;
+      EXPECT_EQ(da.all.max_m, db.all.max_m) << da.vehicle_id << " round " << r + 1;
+      EXPECT_EQ(da.uploads_enqueued, db.uploads_enqueued) << da.vehicle_id;
+      EXPECT_EQ(da.uploads_acked, da.uploads_enqueued) << da.vehicle_id;
+    }
+  }
+}
+
 TEST(Fleet, BadOptionsAreNamed) {
   fleet::FleetOptions o;
   auto r = fleet::RunFleet(o);

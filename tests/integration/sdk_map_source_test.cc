@@ -11,6 +11,7 @@ namespace lessmap::testing {
 namespace {
 
 using std::chrono::milliseconds;
+using net::FetchMode;
 using net::ServerMapSource;
 using net::ServerMapSourceOptions;
 
@@ -20,12 +21,12 @@ class SdkMapSourceTest : public ::testing::Test {
     srv_.Start(::testing::UnitTest::GetInstance()->current_test_info()->name());
     cache_dir_ = srv_.dir + "/tiles";
   }
-  ServerMapSourceOptions Options(bool background) const {
+  ServerMapSourceOptions Options(FetchMode mode) const {
     ServerMapSourceOptions o;
     o.server = {srv_.address, srv_.car_token};
     o.site = "lot";
     o.cache_dir = cache_dir_;
-    o.background = background;
+    o.mode = mode;
     o.refresh_period = milliseconds(100);
     o.retry_period = milliseconds(50);
     o.rpc_deadline = milliseconds(1000);
@@ -48,7 +49,7 @@ class SdkMapSourceTest : public ::testing::Test {
 
 TEST_F(SdkMapSourceTest, DifferentialFetchSendsKnownVersionsAndGetsOnlyChanges) {
   PublishLot();
-  auto src = ServerMapSource::Create(Options(false));
+  auto src = ServerMapSource::Create(Options(FetchMode::kManual));
   ASSERT_TRUE(src.ok()) << src.status();
   const Eigen::Vector2d c(10, 5);
   ASSERT_TRUE((*src)->Fetch(c, 100.0).ok());
@@ -89,7 +90,7 @@ TEST_F(SdkMapSourceTest, OfflineRestartAnswersFromDiskWithFromCacheOnly) {
   const Eigen::Vector2d c(10, 5);
   MapView online;
   {
-    auto src = ServerMapSource::Create(Options(true));
+    auto src = ServerMapSource::Create(Options(FetchMode::kBackground));
     ASSERT_TRUE(src.ok());
     auto v = (*src)->Query(c, 16.0);  // waits (briefly) for the first fetch
     ASSERT_TRUE(v.ok());
@@ -100,7 +101,7 @@ TEST_F(SdkMapSourceTest, OfflineRestartAnswersFromDiskWithFromCacheOnly) {
   srv_.server->Stop();
 
   // "Vehicle restart" without network: the cache on disk answers.
-  auto src = ServerMapSource::Create(Options(true));
+  auto src = ServerMapSource::Create(Options(FetchMode::kBackground));
   ASSERT_TRUE(src.ok());
   const auto t0 = std::chrono::steady_clock::now();
   auto v = (*src)->Query(c, 16.0);
@@ -142,7 +143,7 @@ TEST_F(SdkMapSourceTest, OfflineRestartAnswersFromDiskWithFromCacheOnly) {
 
 TEST_F(SdkMapSourceTest, BackgroundRefreshPicksUpMapChanges) {
   PublishLot();
-  auto src = ServerMapSource::Create(Options(true));
+  auto src = ServerMapSource::Create(Options(FetchMode::kBackground));
   ASSERT_TRUE(src.ok());
   const Eigen::Vector2d c(10, 5);
   const MapView before = *(*src)->Query(c, 16.0);
@@ -163,7 +164,7 @@ TEST_F(SdkMapSourceTest, BackgroundRefreshPicksUpMapChanges) {
 TEST_F(SdkMapSourceTest, SensorClockDrivesRefreshAndNoticesAStoppedServer) {
   // Wall-clock periods of an hour: only the sensor clock can make the fetcher run.
   PublishLot();
-  auto opts = Options(true);
+  auto opts = Options(FetchMode::kBackground);
   opts.refresh_period = std::chrono::hours(1);
   opts.retry_period = std::chrono::hours(1);
   auto src = ServerMapSource::Create(opts);
@@ -197,13 +198,59 @@ TEST_F(SdkMapSourceTest, SensorClockDrivesRefreshAndNoticesAStoppedServer) {
   EXPECT_TRUE(back) << (*src)->stats().last_error;
 }
 
+TEST_F(SdkMapSourceTest, CallerThreadModeRefreshesOnSensorTimeInsideTheCalls) {
+  // No thread: every request happens inside Query or AdvanceClock, so each call's effect is
+  // visible as it returns, with no sleeping.
+  PublishLot();
+  auto opts = Options(FetchMode::kCallerThread);
+  opts.refresh_period = std::chrono::seconds(2);
+  opts.retry_period = std::chrono::milliseconds(500);
+  opts.prefetch_ahead_m = 0.0;
+  auto src = ServerMapSource::Create(opts);
+  ASSERT_TRUE(src.ok());
+  const Eigen::Vector2d c(10, 5);
+  int64_t t = 1'000'000'000LL;
+  (*src)->AdvanceClock(t);  // starts the sensor clock; nothing queried yet
+  EXPECT_EQ((*src)->stats().requests, 0);
+  const MapView before = *(*src)->Query(c, 16.0);  // not covered: fetched now
+  EXPECT_EQ((*src)->stats().requests, 1);
+  ASSERT_FALSE(before.lines.empty());
+  EXPECT_FALSE(before.from_cache_only);
+  (*src)->Query(c, 16.0).IgnoreError();  // covered: no request
+  EXPECT_EQ((*src)->stats().requests, 1);
+  SyntheticLot extra;
+  extra.lines.push_back({{6.0, 12.0}, {12.0, 12.0}, {0, 1}});
+  srv_.Upload("c1", extra, SE2(8, 10, 0));
+  srv_.Upload("c2", extra, SE2(9, 10, 0));
+  (*src)->AdvanceClock(t += 1'000'000'000LL);  // 1 s: not due
+  EXPECT_EQ((*src)->stats().requests, 1);
+  (*src)->AdvanceClock(t += 1'500'000'000LL);  // 2.5 s after the start: due, fetched in the call
+  EXPECT_EQ((*src)->stats().requests, 2);
+  const MapView after = *(*src)->Query(c, 16.0);
+  EXPECT_NE(after.signature, before.signature);
+  EXPECT_GT(after.lines.size(), before.lines.size());
+  srv_.server->Stop();
+  (*src)->AdvanceClock(t += 2'000'000'000LL);  // due: fails inside the call
+  EXPECT_EQ((*src)->stats().requests, 3);
+  EXPECT_FALSE((*src)->server_reachable());
+  EXPECT_TRUE((*src)->Query({40, 40}, 16.0)->from_cache_only);  // offline: no request per query
+  EXPECT_EQ((*src)->stats().requests, 3);
+  srv_.server->Start();
+  std::this_thread::sleep_for(milliseconds(2000));  // the channel's reconnect backoff (<= 1 s)
+  (*src)->AdvanceClock(t += 400'000'000LL);  // retry not due yet
+  EXPECT_EQ((*src)->stats().requests, 3);
+  (*src)->AdvanceClock(t += 200'000'000LL);  // due: the retry reaches the restarted server
+  EXPECT_EQ((*src)->stats().requests, 4);
+  EXPECT_TRUE((*src)->server_reachable()) << (*src)->stats().last_error;
+}
+
 TEST_F(SdkMapSourceTest, PrefetchesAheadAlongTheMotion) {
   // Tiles along x: a marking in every 16 m tile from x = 0 to 96.
   SyntheticLot row;
   for (int i = 0; i < 6; ++i) row.lines.push_back({{16.0 * i + 4, 8.0}, {16.0 * i + 10, 8.0}, {0, 1}});
   srv_.Upload("r1", row, SE2(40, 6, 0));
   srv_.Upload("r2", row, SE2(41, 6, 0));
-  auto opts = Options(true);
+  auto opts = Options(FetchMode::kBackground);
   opts.fetch_margin_m = 1.0;
   opts.prefetch_ahead_m = 40.0;
   auto src = ServerMapSource::Create(opts);
@@ -223,7 +270,7 @@ TEST_F(SdkMapSourceTest, PrefetchesAheadAlongTheMotion) {
 
 TEST_F(SdkMapSourceTest, BadTokenIsRefusedAndNotTreatedAsFresh) {
   PublishLot();
-  auto opts = Options(false);
+  auto opts = Options(FetchMode::kManual);
   opts.server.token = "not-a-token";
   auto src = ServerMapSource::Create(opts);
   ASSERT_TRUE(src.ok());

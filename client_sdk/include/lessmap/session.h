@@ -102,6 +102,11 @@ struct SessionOptions {
   bool imu_attitude = true;
   // Front end: bird's-eye cell size, metres.
   double bev_cell_m = 0.025;
+  // Map refreshes and uploads on the thread that calls AddFrame, when the frames' sensor time
+  // makes them due, instead of on background threads. A replayed drive then gives the same
+  // poses and uploads on every run and machine (evaluation, tests); AddFrame includes the
+  // network round trips of the frames where one is due. Flush retries on its caller's thread.
+  bool synchronous_network = false;
 };
 
 struct SessionStats {
