@@ -50,7 +50,7 @@ void Localizer::LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& c
 }
 
 bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odom, const SE2& predicted,
-                           RegistrationResult* r, double* overlap) {
+                           bool registered, RegistrationResult* r, double* overlap) {
   if (reloc_candidate_) {
     // Confirm: the candidate carried by the odometry registers again, valid and constrained.
     const SE2 pred = *reloc_candidate_ * (reloc_candidate_odom_.inverse() * odom.odom_from_body);
@@ -71,16 +71,28 @@ bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odo
     *overlap = ov;
     return true;
   }
-  if (++reloc_frames_ < options_.relocalize_every) return false;
+  if (!registered && ++reloc_frames_ < options_.relocalize_every) return false;
   reloc_frames_ = 0;
   if (static_cast<int>(target_.lines().size()) < 6) return false;
   AlignmentSearchOptions so = options_.init_search;
   so.hint_sigma_m = 0.0;  // the carried pose is no measurement of where the vehicle is
   so.radius_m = std::clamp(options_.relocalize_radius_per_m * since_fix_m_, options_.relocalize_min_radius_m,
                            options_.relocalize_max_radius_m);
+  // Checking a registration: any place that overlaps as well as the validity gate asks.
+  if (registered) so.min_overlap = std::min(so.min_overlap, options_.min_overlap);
   const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, predicted, so,
                                      options_.registration);
-  if (!found || !Constrained(found->registration)) return false;
+  if (registered) {
+    // The registration stands unless the search finds a different place that overlaps better.
+    if (!found || found->overlap <= *overlap ||
+        (found->registration.target_from_source.translation() - r->target_from_source.translation()).norm() <=
+            so.distinct_m) {
+      return true;
+    }
+  }
+  // As at start-up: a place another one within the radius matches nearly as well is no
+  // answer yet (after a long stretch the radius spans slots that look alike).
+  if (!found || !Constrained(found->registration) || found->Ambiguous(options_.init_max_ambiguity)) return false;
   reloc_candidate_ = found->registration.target_from_source;
   reloc_candidate_odom_ = odom.odom_from_body;
   reloc_confirmed_ = 0;
@@ -179,16 +191,31 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
       out.world_from_body = predicted;
       return out;
     }
-    // Still unconstrained: search again around the carried hint now and then; a constrained
-    // answer replaces the candidate.
+    // Still unconstrained: search again around the carried hint now and then. A constrained
+    // answer at the candidate's place replaces it; one elsewhere only when it scores better
+    // by the search's own measure (overlap weighted by the distance from the hint) than the
+    // candidate registered in the same view: the search refines only its best grid cells, and
+    // a look-alike one slot along a row can lead the grid while the true place, found
+    // earlier, overlaps as well or better and lies nearer the hint.
     if ((candidate_ambiguous_ || !Constrained(r)) && ++candidate_frames_ >= options_.init_research_every) {
       candidate_frames_ = 0;
       const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,
                                          options_.init_search, options_.registration);
       if (found && Constrained(found->registration)) {
-        r = found->registration;
-        overlap = found->overlap;
-        candidate_ambiguous_ = found->Ambiguous(options_.init_max_ambiguity);
+        const SE2& answer = found->registration.target_from_source;
+        const double sigma = options_.init_search.hint_sigma_m;
+        auto hint_weighted = [&](const SE2& pose, double ov) {
+          if (sigma <= 0.0) return ov;
+          const double d = (pose.translation() - hint.translation()).norm();
+          return ov * std::exp(-d * d / (2.0 * sigma * sigma));
+        };
+        const bool same_place =
+            (answer.translation() - r.target_from_source.translation()).norm() <= options_.init_search.distinct_m;
+        if (same_place || hint_weighted(answer, found->overlap) >= hint_weighted(r.target_from_source, overlap)) {
+          r = found->registration;
+          overlap = found->overlap;
+          candidate_ambiguous_ = found->Ambiguous(options_.init_max_ambiguity);
+        }
       }
     }
   }
@@ -269,11 +296,15 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   bool valid = r.converged && overlap >= options_.min_overlap &&
                corr.translation().norm() <= options_.max_correction_m &&
                std::abs(corr.yaw()) <= options_.max_correction_rad;
-  if (valid) {
+  // Far from the last fix the prior is weak and the odometry has drifted: a registration
+  // that converged near the carried pose may sit on a look-alike next to the true place, so
+  // the relocalization search checks it.
+  const bool far = since_fix_m_ >= options_.relocalize_after_m;
+  if (valid && !far) {
     reloc_candidate_.reset();
     reloc_frames_ = 0;
-  } else if (since_fix_m_ >= options_.relocalize_after_m && !target_.empty()) {
-    valid = Relocalize(frame, odom, predicted, &r, &overlap);
+  } else if (far && !target_.empty()) {
+    valid = Relocalize(frame, odom, predicted, valid, &r, &overlap);
     out.relocalized = valid;
   }
   out.overlap = overlap;

@@ -93,7 +93,12 @@ struct LocalizerOptions {
   // Relocalization after this far without a valid fix: every `relocalize_every` frames a
   // search around the carried pose (radius 0.04 m per metre driven since the fix, within
   // [1.5, 5] m); a found pose is accepted after `relocalize_confirm` more frames register
-  // to it (valid, constrained) from the odometry.
+  // to it (valid, constrained) from the odometry; a found place that another one within the
+  // radius matches nearly as well (`init_max_ambiguity`) is not taken. That far from the last
+  // fix, a registration from the carried pose that passes the gates is taken unless the
+  // search, run at once, finds a different place that overlaps better (which then becomes the
+  // candidate): with the weak prior it can settle on a look-alike a metre from the true place
+  // (fleet lot 3, tests/bench/RESULTS.md, session 12).
   double relocalize_after_m = 8.0;
   int relocalize_every = 3;
   double relocalize_radius_per_m = 0.04;
@@ -113,7 +118,7 @@ struct LocalizationResult {
   // frame's registration), and the distance driven since the last valid fix (0 when valid).
   SE2 predicted;
   double since_fix_m = 0.0;
-  bool relocalized = false;  // this valid fix came from the relocalization search
+  bool relocalized = false;  // this valid fix came from, or was checked by, the relocalization search
 };
 
 class Localizer {
@@ -165,9 +170,11 @@ class Localizer {
   // A valid fix at `t`: with the fix a baseline ago, one measurement of the odometry's gyro bias.
   void LearnYawRate(int64_t t, const SE2& fix, const Eigen::Matrix3d& cov, const OdometryResult& odom);
   // The relocalization search and its confirmation; true with `*r` and `*overlap` when a
-  // confirmed pose is found.
+  // confirmed pose is found. `registered`: `*r` is this frame's registration from the carried
+  // pose and passed the validity gates; it counts unless the search finds a different place
+  // that overlaps better.
   bool Relocalize(const FrameFeatures& frame, const OdometryResult& odom, const SE2& predicted,
-                  RegistrationResult* r, double* overlap);
+                  bool registered, RegistrationResult* r, double* overlap);
 
   MapSource* map_;
   LocalizerOptions options_;

@@ -114,12 +114,13 @@ struct DriveResult {
 };
 
 // 3 m/s from (2, 0) heading +x for `end_x` - 2 metres: along y = 0, or with `curvature` [1/m]
-// at arc length s, turning. Frames at 10 Hz, IMU 100 Hz (gyro z = the turn rate plus bias
+// at arc length s, turning. The wheels read `wheel_scale` times the true speed. Frames at 10 Hz, IMU 100 Hz (gyro z = the turn rate plus bias
 // plus white noise of `gyro_noise_density` rad/s/sqrt(Hz), seeded), wheels 50 Hz. The truth
 // turns at each IMU sample's rate until the next, as the preintegration integrates it.
 DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::vector<LineFeature>& world,
                   std::vector<MapLine> map_lines, const SE2& hint, double end_x, double gyro_noise_density = 0.0,
-                  uint32_t seed = 1, const std::function<double(double)>& curvature = {}) {
+                  uint32_t seed = 1, const std::function<double(double)>& curvature = {},
+                  double wheel_scale = 1.0) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> gyro_noise(0.0, gyro_noise_density * std::sqrt(100.0));
   LinesMapSource map(std::move(map_lines));
@@ -151,7 +152,7 @@ DriveResult Drive(const LocalizerOptions& options, double gyro_bias, const std::
     for (; wheel_t <= t; wheel_t += 20'000'000) {
       WheelSample s;
       s.timestamp_ns = wheel_t;
-      s.speed_mps = {v, v, v, v};
+      s.speed_mps = {v * wheel_scale, v * wheel_scale, v * wheel_scale, v * wheel_scale};
       loc.AddWheel(s);
     }
     const SE2 truth(xy.x(), xy.y(), yaw);
@@ -219,6 +220,50 @@ TEST(Localizer, CarriesTheHeadingThroughAnUnmappedStretchAndLocalizesAgain) {
   EXPECT_NEAR(yaw_rate, 0.004, 0.0005) << "the odometry's gyro bias learned";
   EXPECT_GT(localized_after, 80);
   EXPECT_LT(max_after, 0.05);
+}
+
+// Through a 40 m stretch without paint (26 m with nothing in view) the odometry, its wheels
+// 4 % long, carries the pose 1 m ahead of the
+// truth, beyond the registration's 0.8 m correction gate. Just there the map holds a partial
+// look-alike: every other edge past the hole again, 1 m further on (old paint, a ghost). The
+// registration from the carried pose settles on it and passes the gates (overlap ~0.5); the
+// relocalization search over the carried pose's radius finds the true place, which overlaps
+// better, and only that place is taken.
+TEST(Localizer, FarFromTheLastFixALookAlikeNearTheCarriedPoseIsNotTaken) {
+  // No paint in the hole either: the odometry runs on the wheels and the gyro alone there.
+  std::vector<LineFeature> world;
+  for (const LineFeature& e : WorldEdges())
+    if (e.Midpoint().x() <= 35.0 || e.Midpoint().x() >= 75.0) world.push_back(e);
+  std::vector<MapLine> map = MapWithHole(world);
+  const size_t n = map.size();
+  uint64_t id = n + 1;
+  for (size_t i = 0; i < n; ++i) {
+    const double x = map[i].Midpoint().x();
+    if (x < 75.0 || x > 110.0 || i % 2 != 0) continue;
+    MapLine ghost = map[i];
+    ghost.id = id++;
+    ghost.p0.x() += 1.0;
+    ghost.p1.x() += 1.0;
+    map.push_back(ghost);
+  }
+  LocalizerOptions o;
+  o.odometry.noise.gyro_noise_density = 1e-4;
+  const DriveResult d = Drive(o, 0.0, world, map, SE2(2.3, 0.2, 0.02), 120.0, 0.0, 1, {}, 1.04);
+  int localized_after = 0;
+  double max_after = 0.0, carried_at_end_of_hole = 0.0;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const LocalizationResult& r = d.frames[i];
+    const double x = d.truth[i].x();
+    const double e = (r.world_from_body.translation() - d.truth[i].translation()).norm();
+    if (x < 68.0) carried_at_end_of_hole = e;
+    if (x > 68.0 && r.status == LocalizationStatus::kLocalized) {
+      ++localized_after;
+      max_after = std::max(max_after, e);
+    }
+  }
+  EXPECT_GT(carried_at_end_of_hole, 0.85) << "the drive must carry the pose beyond the gate";
+  EXPECT_GT(localized_after, 80);
+  EXPECT_LT(max_after, 0.1) << "a fix on the look-alike";
 }
 
 // A turn in the unmapped stretch: the row is mapped up to x = 35, then the drive leaves it at
