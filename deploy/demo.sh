@@ -42,7 +42,7 @@ if [ "${LESSMAP_DEMO_FLEET:-1}" != 0 ]; then
   rm -rf out/fleet
   if "$bin/lessmap-fleet" --server "$addr" --operator-token "$op_token" "${vehicles[@]}" \
       --rounds 4 --repaint-round 3 --repaint-variant moved --laps 0.6 \
-      --outage-round 2 --outage-stop "$stop_server" --outage-start "$start_server" \
+      --outage-round 2 --outage-stop "$stop_server" --outage-start "$start_server" --deterministic \
       --work-dir out/fleet --png out/fleet_map.png | tee out/fleet_report.txt; then
     fleet_ok=1
   fi
