@@ -101,7 +101,7 @@ struct ExtrinsicRefinementOptions {
   // tolerance); 0 holds them at the written values. A 1 cm height error is a 1 % scale error
   // of that camera's ground. Held by default: freed (0.6 cm) on nine simulated worlds the
   // mean ground error fell on six (dusk 4: 2.07 -> 0.87 cm) and rose on two, where a side
-  // camera's depression went wrong (sunny 3's right camera 3.6 % short across the car;
+  // camera's depression went wrong (sunny 3's right camera 4.7 % short across the car;
   // tests/bench/RESULTS.md, session 12).
   double height_prior_sigma_m = 0.0;
   double gyro_bias_sigma_radps = 0.005;

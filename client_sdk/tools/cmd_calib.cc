@@ -12,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "client_sdk/tools/commands.h"
 #include "client_sdk/tools/frontend_flags.h"
+#include "common/eval/calibration_eval.h"
 #include "common/io/dataset.h"
 
 namespace lessmap::tools {
@@ -78,28 +79,6 @@ std::string CalibDir(const std::string& path) {
   return path;
 }
 
-// What the rotation error costs the front end: RMS displacement of ground points 1.5-4 m from
-// the camera's foot within +-60 deg of its heading, seen through the true extrinsics `gt` and
-// projected back to the ground with `est`.
-double GroundProjectionRms(const Eigen::Isometry3d& gt, const Eigen::Isometry3d& est) {
-  const Eigen::Vector3d foot(gt.translation().x(), gt.translation().y(), 0.0);
-  const Eigen::Vector3d axis = gt.linear().col(2);
-  const double heading = std::atan2(axis.y(), axis.x());
-  double sum = 0.0;
-  int n = 0;
-  for (double range = 1.5; range <= 4.0; range += 0.25) {
-    for (double a = -M_PI / 3; a <= M_PI / 3 + 1e-9; a += M_PI / 36) {
-      const Eigen::Vector3d p = foot + range * Eigen::Vector3d(std::cos(heading + a), std::sin(heading + a), 0.0);
-      const Eigen::Vector3d dir = est.linear() * (gt.linear().transpose() * (p - gt.translation()));
-      if (dir.z() >= -1e-6) continue;
-      const Eigen::Vector3d q = est.translation() - est.translation().z() / dir.z() * dir;
-      sum += (q - p).squaredNorm();
-      ++n;
-    }
-  }
-  return n > 0 ? std::sqrt(sum / n) : 0.0;
-}
-
 struct EvalCalibArgs {
   std::string est, gt;
 };
@@ -112,21 +91,26 @@ absl::Status RunEvalCalib(const EvalCalibArgs& a) {
   if (est->cameras.size() != gt->cameras.size())
     return absl::InvalidArgumentError(absl::StrCat("rigs differ in camera count: ", est->cameras.size(),
                                                    " vs ", gt->cameras.size()));
-  std::printf("%-8s %13s %15s %18s\n", "camera", "rot_error_deg", "trans_error_cm", "ground_rms_cm");
-  double worst = 0.0, sum = 0.0, ground_sum = 0.0;
+  std::printf("%-8s %13s %15s %18s %14s %14s\n", "camera", "rot_error_deg", "trans_error_cm", "ground_rms_cm",
+              "scale_x_pct", "scale_y_pct");
+  double worst = 0.0, sum = 0.0, ground_sum = 0.0, scale_sum = 0.0;
   for (size_t c = 0; c < gt->cameras.size(); ++c) {
     const auto& e = est->cameras[c].body_from_camera;
     const auto& g = gt->cameras[c].body_from_camera;
     const double rot = RotationAngleBetween(e.linear(), g.linear()) * kRadToDeg;
     const double trans = (e.translation() - g.translation()).norm() * 100.0;
-    const double ground = GroundProjectionRms(g, e) * 100.0;
-    std::printf("%-8s %13.3f %15.2f %18.2f\n", gt->cameras[c].name.c_str(), rot, trans, ground);
+    const GroundProjectionError ge = GroundProjection(g, e);
+    const double ground = ge.rms_m * 100.0;
+    std::printf("%-8s %13.3f %15.2f %18.2f %+14.2f %+14.2f\n", gt->cameras[c].name.c_str(), rot, trans, ground,
+                100.0 * ge.scale_x, 100.0 * ge.scale_y);
     worst = std::max(worst, rot);
     sum += rot;
     ground_sum += ground;
+    scale_sum += 0.5 * (ge.scale_x + ge.scale_y);
   }
-  std::printf("mean %.3f deg, max %.3f deg; mean ground error %.2f cm\n", sum / gt->cameras.size(), worst,
-              ground_sum / gt->cameras.size());
+  const double n = static_cast<double>(gt->cameras.size());
+  std::printf("mean %.3f deg, max %.3f deg; mean ground error %.2f cm; mean ground scale %+.2f %%\n", sum / n, worst,
+              ground_sum / n, 100.0 * scale_sum / n);
   return absl::OkStatus();
 }
 
