@@ -2,10 +2,11 @@
 # LESS-Map Fleet demo. Builds everything, simulates a 150 m drive through a procedural parking
 # lot (four fisheye cameras, IMU, wheels), writes a contact sheet of one frame, then builds the
 # lot's map from the vehicle's own sensors and scores it against the simulator's ground truth.
-# Then the fleet: lessmap-server on an embedded SQLite database in a temp dir, three simulated
-# vehicles (SDK sessions from rendered pixels): one maps the empty lot, the others localize
-# under other lighting with map update on, one drives into an aisle nobody mapped, the server
-# is stopped and restarted mid-round, the lot is repainted in part; table, figures, map PNG.
+# Then the fleet (deploy/fleet.sh): lessmap-server on an embedded SQLite database in
+# out/fleet, three simulated vehicles (SDK sessions from rendered pixels): one maps the empty
+# lot, the others localize under other lighting with map update on, one drives into an aisle
+# nobody mapped, the server is stopped and restarted mid-round, the lot is repainted in part;
+# table, figures, map PNG.
 #   deploy/demo.sh            outputs in out/ (LESSMAP_DEMO_FLEET=0 skips the fleet)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -25,32 +26,10 @@ echo "== 3/4 evaluate against ground truth"
 fleet_ok=0
 if [ "${LESSMAP_DEMO_FLEET:-1}" != 0 ]; then
   echo "== 4/4 fleet: map server + 3 simulated vehicles (first visit, localization, unmapped aisle, outage, repaint)"
-  tmp="$(mktemp -d /tmp/lessmap_demo.XXXXXX)"
-  db="$tmp/map.db"
-  port=$((40000 + RANDOM % 20000))
-  addr="127.0.0.1:$port"
-  op_token="$("$bin/lessmap-server" --db "$db" --create-token operator 2>/dev/null)"
-  vehicles=()
-  for v in car-0 car-1 car-2; do
-    vehicles+=(--vehicle "$v=$("$bin/lessmap-server" --db "$db" --create-token vehicle --vehicle-id "$v" 2>/dev/null)")
-  done
-  start_server="'$bin/lessmap-server' --listen $addr --db '$db' >>'$tmp/server.log' 2>&1 & echo \$! >'$tmp/server.pid'"
-  stop_server="kill \$(cat '$tmp/server.pid') 2>/dev/null; sleep 0.3"
-  eval "$start_server"
-  trap 'kill $(cat "$tmp/server.pid") 2>/dev/null || true' EXIT
-  for _ in $(seq 50); do (echo >"/dev/tcp/127.0.0.1/$port") 2>/dev/null && break; sleep 0.1; done
   rm -rf out/fleet
-  if "$bin/lessmap-fleet" --server "$addr" --operator-token "$op_token" "${vehicles[@]}" \
-      --rounds 4 --repaint-round 3 --repaint-variant moved --laps 0.6 \
-      --outage-round 2 --outage-stop "$stop_server" --outage-start "$start_server" --deterministic \
-      --work-dir out/fleet --png out/fleet_map.png | tee out/fleet_report.txt; then
+  if ROUNDS=4 "$root/deploy/fleet.sh" "$bin" out/fleet --deterministic; then
     fleet_ok=1
   fi
-  "$bin/lessmap-admin" --server "$addr" --token "$op_token" stats lot || true
-  kill "$(cat "$tmp/server.pid")" 2>/dev/null || true
-  trap - EXIT
-  cp "$db" out/fleet_map.db 2>/dev/null || true
-  rm -rf "$tmp"
 fi
 
 echo
@@ -59,5 +38,5 @@ echo "  data set:      $root/out/demo_dataset  (calib/, cam0..cam3/, imu.csv, wh
 echo "  contact sheet: $root/out/demo_contact_sheet.png"
 echo "  map:           $root/out/demo_map  (map.lmap, map.geojson, map.png, trajectory.tum)"
 if [ "$fleet_ok" = 1 ]; then
-  echo "  fleet:         $root/out/fleet_report.txt (table and figures), out/fleet_map.png (+ _r<k> per round), out/fleet_map.db"
+  echo "  fleet:         $root/out/fleet/report.txt (table and figures), out/fleet/fleet_map.png (+ _r<k> per round), out/fleet/map.db"
 fi

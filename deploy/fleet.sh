@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# fleet_run.sh BIN WORK [lessmap-fleet flags]: the fleet step of deploy/demo.sh with ROUNDS
-# (default 5) rounds, on a fresh server and database in WORK (deleted first). The fleet
-# figures in tests/bench/RESULTS.md come from
-#   LESSMAP_FLEET_STALE=1 tests/bench/fleet_run.sh build/bin /tmp/fleet3 --seed 3 --deterministic
+# deploy/fleet.sh BIN WORK [lessmap-fleet flags]: the fleet on a fresh server and SQLite
+# database in WORK (deleted first): three vehicles, ROUNDS rounds (default 5), the server
+# stopped and restarted in round 2, the lot repainted (moved markings) from round 3. Writes
+# WORK/report.txt, WORK/fleet_map.png (+ _r<k> per round), WORK/map.db and the vehicles' work
+# in WORK/fleet. deploy/demo.sh runs it with ROUNDS=4; the fleet figures in
+# tests/bench/RESULTS.md come from
+#   LESSMAP_FLEET_STALE=1 deploy/fleet.sh build/bin /tmp/fleet3 --seed 3 --deterministic
 # (LESSMAP_FLEET_STALE=1 also prints each map line left on removed paint).
 set -euo pipefail
 if [ $# -lt 2 ]; then echo "usage: $0 BIN WORK [lessmap-fleet flags]" >&2; exit 2; fi
@@ -30,4 +33,4 @@ for _ in $(seq 50); do (echo >"/dev/tcp/127.0.0.1/$port") 2>/dev/null && break; 
   --outage-round 2 --outage-stop "$stop_server" --outage-start "$start_server" \
   --work-dir "$work/fleet" --png "$work/fleet_map.png" "$@" | tee "$work/report.txt"
 "$bin/lessmap-admin" --server "$addr" --token "$op_token" stats lot || true
-echo "$op_token" > "$work/op_token"
+(umask 077; echo "$op_token" > "$work/op_token")  # for lessmap-admin on map.db afterwards
