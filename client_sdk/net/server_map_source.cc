@@ -103,7 +103,8 @@ absl::StatusOr<MapView> ServerMapSource::Query(const Eigen::Vector2d& c, double 
     interest_ = c;
     interest_radius_m_ = r;
     if (!Covered(c, r) && options_.mode == FetchMode::kCallerThread) {
-      // Known offline: the cache at once (AdvanceClock retries when due).
+      // Fetched here and now, unless the server is known unreachable: then the cache at once
+      // (AdvanceClock retries when due).
       if (reachable_ || finished_ == 0) RefreshRound(lock);
     } else if (!Covered(c, r) && options_.mode == FetchMode::kBackground) {
       want_fetch_ = true;
