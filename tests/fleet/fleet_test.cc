@@ -10,30 +10,43 @@
 namespace lessmap::testing {
 namespace {
 
-TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
-  const std::string dir = TempDir("fleet");
-  const std::string db = dir + "/map.db";
+// Two vehicles against a fresh lessmap-server in its own directory, two rounds, an outage in
+// round 2 that stops and restarts that server; removed with its directory at the end.
+struct TinyFleet {
+  explicit TinyFleet(const std::string& name) : dir(TempDir(name)), db(dir + "/map.db"), server(db) {
+    o.operator_token = MakeToken(db, "operator");
+    o.vehicles = {{"car-0", MakeToken(db, "vehicle", "car-0")}, {"car-1", MakeToken(db, "vehicle", "car-1")}};
+    o.server = "127.0.0.1:" + std::to_string(FreeLoopbackPort());
+    server.set_listen(o.server);
+    server.Start();
+    o.rounds = 2;
+    o.repaint_round = 0;
+    o.work_dir = dir + "/work";
+    o.outage_round = 2;
+    o.stop_server = [this] { server.Stop(); };
+    o.start_server = [this] { server.Start(); };
+  }
+  TinyFleet(const TinyFleet&) = delete;  // the fault-injection callbacks hold `this`
+  ~TinyFleet() {
+    server.Stop();
+    std::filesystem::remove_all(dir);
+  }
+  const std::string dir, db;
+  ServerProcess server;
   fleet::FleetOptions o;
-  o.operator_token = MakeToken(db, "operator");
-  o.vehicles = {{"car-0", MakeToken(db, "vehicle", "car-0")}, {"car-1", MakeToken(db, "vehicle", "car-1")}};
-  o.server = "127.0.0.1:" + std::to_string(FreeLoopbackPort());
-  ServerProcess server(db);
-  server.set_listen(o.server);
-  server.Start();
-  o.rounds = 2;
-  o.repaint_round = 0;
+};
+
+TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
+  TinyFleet f("fleet");
+  fleet::FleetOptions& o = f.o;
   // Self-calibrated rigs, as the vehicles run (the default). With the written rigs the first
   // visit's map is 25 cm off and car-1's start-up on it never confirms (session 10).
   // 40 m of one aisle: its markings across the aisle (an arrow, slot ends) come into view
   // after 25-30 m, and until then the start-up cannot know where along the aisle it is.
   o.max_frames = 160;
-  o.work_dir = dir + "/work";
-  o.png = dir + "/map.png";
-  o.outage_round = 2;
+  o.png = f.dir + "/map.png";
   o.outage_from = 0.6;  // while vehicle 0 is localized (frames 96-136)
   o.outage_to = 0.85;
-  o.stop_server = [&] { server.Stop(); };
-  o.start_server = [&] { server.Start(); };
 
   auto report = fleet::RunFleet(o);
   ASSERT_TRUE(report.ok()) << report.status();
@@ -72,37 +85,18 @@ TEST(Fleet, FirstVisitThenLocalizesThroughAnOutage) {
   EXPECT_GT(enqueued, 0);
   EXPECT_EQ(r2.uploads_landed, enqueued);
   EXPECT_TRUE(std::filesystem::exists(o.png));
-  server.Stop();
-  std::filesystem::remove_all(dir);
 }
 
 // Two deterministic runs of the same fleet (fresh server, fresh work directory each), with an
 // outage: every per-drive figure is the same to the last bit, and so is the served map.
 TEST(Fleet, DeterministicRunsRepeatExactly) {
   auto run = [](const std::string& name) -> absl::StatusOr<fleet::FleetReport> {
-    const std::string dir = TempDir(name);
-    const std::string db = dir + "/map.db";
-    fleet::FleetOptions o;
-    o.operator_token = MakeToken(db, "operator");
-    o.vehicles = {{"car-0", MakeToken(db, "vehicle", "car-0")}, {"car-1", MakeToken(db, "vehicle", "car-1")}};
-    o.server = "127.0.0.1:" + std::to_string(FreeLoopbackPort());
-    ServerProcess server(db);
-    server.set_listen(o.server);
-    server.Start();
-    o.deterministic = true;
-    o.rounds = 2;
-    o.repaint_round = 0;
-    o.max_frames = 120;
-    o.work_dir = dir + "/work";
-    o.outage_round = 2;
-    o.outage_from = 0.5;
-    o.outage_to = 0.75;
-    o.stop_server = [&] { server.Stop(); };
-    o.start_server = [&] { server.Start(); };
-    auto report = fleet::RunFleet(o);
-    server.Stop();
-    std::filesystem::remove_all(dir);
-    return report;
+    TinyFleet f(name);
+    f.o.deterministic = true;
+    f.o.max_frames = 120;
+    f.o.outage_from = 0.5;
+    f.o.outage_to = 0.75;
+    return fleet::RunFleet(f.o);
   };
   auto a = run("fleet_det_a");
   ASSERT_TRUE(a.ok()) << a.status();
