@@ -18,6 +18,11 @@ void Prepare(grpc::ClientContext* ctx, const std::string& token, std::chrono::mi
 }  // namespace
 
 MapClient::MapClient(MapClientOptions options) : options_(std::move(options)) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Connect();
+}
+
+void MapClient::Connect() const {
   grpc::ChannelArguments args;
   args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
   args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
@@ -27,8 +32,23 @@ MapClient::MapClient(MapClientOptions options) : options_(std::move(options)) {
   args.SetInt(GRPC_ARG_DNS_MIN_TIME_BETWEEN_RESOLUTIONS_MS, 500);
   args.SetMaxReceiveMessageSize(options_.max_message_bytes);
   args.SetMaxSendMessageSize(options_.max_message_bytes);
-  channel_ = grpc::CreateCustomChannel(options_.address, grpc::InsecureChannelCredentials(), args);
-  stub_ = v1::MapService::NewStub(channel_);
+  stub_ = v1::MapService::NewStub(
+      grpc::CreateCustomChannel(options_.address, grpc::InsecureChannelCredentials(), args));
+}
+
+std::shared_ptr<v1::MapService::Stub> MapClient::Stub() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (reconnect_) {
+    Connect();
+    reconnect_ = false;
+  }
+  return stub_;
+}
+
+void MapClient::Done(const absl::Status& status) const {
+  if (!options_.fresh_channel_after_unavailable || status.code() != absl::StatusCode::kUnavailable) return;
+  std::lock_guard<std::mutex> lock(mu_);
+  reconnect_ = true;
 }
 
 absl::StatusOr<v1::GetTilesResponse> MapClient::GetTiles(const v1::GetTilesRequest& request,
@@ -36,7 +56,8 @@ absl::StatusOr<v1::GetTilesResponse> MapClient::GetTiles(const v1::GetTilesReque
   grpc::ClientContext ctx;
   Prepare(&ctx, options_.token, deadline);
   v1::GetTilesResponse response;
-  absl::Status st = FromGrpc(stub_->GetTiles(&ctx, request, &response));
+  absl::Status st = FromGrpc(Stub()->GetTiles(&ctx, request, &response));
+  Done(st);
   if (!st.ok()) return st;
   return response;
 }
@@ -46,7 +67,8 @@ absl::StatusOr<v1::UploadKeyframesResponse> MapClient::UploadKeyframes(
   grpc::ClientContext ctx;
   Prepare(&ctx, options_.token, deadline);
   v1::UploadKeyframesResponse response;
-  absl::Status st = FromGrpc(stub_->UploadKeyframes(&ctx, request, &response));
+  absl::Status st = FromGrpc(Stub()->UploadKeyframes(&ctx, request, &response));
+  Done(st);
   if (!st.ok()) return st;
   return response;
 }

@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <memory>
+#include <mutex>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -20,6 +21,11 @@ struct MapClientOptions {
   std::string address;  // host:port
   std::string token;    // bearer token (vehicle role)
   int max_message_bytes = 64 << 20;
+  // After a call fails with UNAVAILABLE the next call opens a new channel, whose connection
+  // attempt starts with that call, instead of failing fast while the old channel waits out
+  // its reconnect backoff. Whether a call reaches a restarted server then depends on the
+  // server alone, not on wall-clock timing (synchronous sessions, deterministic replay).
+  bool fresh_channel_after_unavailable = false;
 };
 
 class MapClient {
@@ -34,9 +40,16 @@ class MapClient {
   const std::string& address() const { return options_.address; }
 
  private:
+  // The stub to call with (a new channel first when the last call found the server down and
+  // options_.fresh_channel_after_unavailable); Done() records a call's outcome.
+  std::shared_ptr<v1::MapService::Stub> Stub() const;
+  void Done(const absl::Status& status) const;
+  void Connect() const;  // mu_ held
+
   MapClientOptions options_;
-  std::shared_ptr<grpc::Channel> channel_;
-  std::unique_ptr<v1::MapService::Stub> stub_;
+  mutable std::mutex mu_;
+  mutable std::shared_ptr<v1::MapService::Stub> stub_;
+  mutable bool reconnect_ = false;
 };
 
 // True for errors worth retrying later (server down, overloaded, timed out).

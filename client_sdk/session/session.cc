@@ -268,6 +268,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     }
     net::ServerMapSourceOptions mo;
     mo.server = {o.server.address, o.server.token};
+    mo.server.fresh_channel_after_unavailable = o.synchronous_network;
     mo.site = o.server.site;
     mo.level = o.server.level;
     mo.cache_dir = o.server.cache_dir;
@@ -285,7 +286,9 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     if (o.queue_dir.empty()) return absl::InvalidArgumentError("session: map_update needs queue_dir");
     if (o.keyframes_per_upload < 1) return absl::InvalidArgumentError("session: keyframes_per_upload < 1");
     impl->mapper = std::make_unique<LocalMapper>();
-    impl->upload_client = std::make_unique<net::MapClient>(net::MapClientOptions{o.server.address, o.server.token});
+    net::MapClientOptions co{o.server.address, o.server.token};
+    co.fresh_channel_after_unavailable = o.synchronous_network;
+    impl->upload_client = std::make_unique<net::MapClient>(co);
     net::UploadQueueOptions qo;
     qo.dir = o.queue_dir;
     qo.vehicle_id = o.vehicle_id;

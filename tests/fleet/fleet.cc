@@ -587,12 +587,10 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
 void FleetRunner::WaitForServer(bool up) {
   const auto deadline = Clock::now() + std::chrono::seconds(20);
   while (Clock::now() < deadline) {
-    if (admin_.Stats(o_.site).ok() == up) {
-      // Back up: the vehicles' channels reconnect within their backoff (at most 1 s,
-      // net/map_client.h), so their next request does not fail by wall-clock chance.
-      if (up) std::this_thread::sleep_for(std::chrono::seconds(2));
-      return;
-    }
+    // The vehicles' synchronous sessions open a new channel after a failed request
+    // (MapClientOptions::fresh_channel_after_unavailable): once the server answers here,
+    // their next request reaches it too.
+    if (admin_.Stats(o_.site).ok() == up) return;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   Progress(absl::StrCat("the server did not ", up ? "come up" : "stop", " within 20 s"));

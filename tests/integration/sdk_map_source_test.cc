@@ -203,6 +203,9 @@ TEST_F(SdkMapSourceTest, CallerThreadModeRefreshesOnSensorTimeInsideTheCalls) {
   // visible as it returns, with no sleeping.
   PublishLot();
   auto opts = Options(FetchMode::kCallerThread);
+  // A new channel after UNAVAILABLE: the retry reaches the restarted server at once, without
+  // waiting out the old channel's reconnect backoff (as synchronous sessions run).
+  opts.server.fresh_channel_after_unavailable = true;
   opts.refresh_period = std::chrono::seconds(2);
   opts.retry_period = std::chrono::milliseconds(500);
   opts.prefetch_ahead_m = 0.0;
@@ -236,7 +239,6 @@ TEST_F(SdkMapSourceTest, CallerThreadModeRefreshesOnSensorTimeInsideTheCalls) {
   EXPECT_TRUE((*src)->Query({40, 40}, 16.0)->from_cache_only);  // offline: no request per query
   EXPECT_EQ((*src)->stats().requests, 3);
   srv_.server->Start();
-  std::this_thread::sleep_for(milliseconds(2000));  // the channel's reconnect backoff (<= 1 s)
   (*src)->AdvanceClock(t += 400'000'000LL);  // retry not due yet
   EXPECT_EQ((*src)->stats().requests, 3);
   (*src)->AdvanceClock(t += 200'000'000LL);  // due: the retry reaches the restarted server
