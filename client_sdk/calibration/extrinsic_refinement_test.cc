@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "common/eval/calibration_eval.h"
 #include "common/geometry/se2.h"
 
 namespace lessmap {
@@ -187,22 +188,7 @@ double WorstError(const Rig& est, const Rig& truth) {
 // RMS displacement [m] of ground points 1.5-4 m in front of camera `c`, seen through the true
 // extrinsics and projected back to the ground with `est`: what the front end suffers.
 double GroundError(const Rig& est, const Rig& truth, size_t c) {
-  const Eigen::Isometry3d& g = truth.cameras[c].body_from_camera;
-  const Eigen::Isometry3d& e = est.cameras[c].body_from_camera;
-  const Eigen::Vector3d axis = g.linear().col(2);
-  const double heading = std::atan2(axis.y(), axis.x());
-  double sum = 0.0;
-  int n = 0;
-  for (double range = 1.5; range <= 4.0; range += 0.5)
-    for (double a = -1.0; a <= 1.0; a += 0.1) {
-      const Eigen::Vector3d p(g.translation().x() + range * std::cos(heading + a),
-                              g.translation().y() + range * std::sin(heading + a), 0.0);
-      const Eigen::Vector3d dir = e.linear() * (g.linear().transpose() * (p - g.translation()));
-      const Eigen::Vector3d q = e.translation() - e.translation().z() / dir.z() * dir;
-      sum += (q - p).squaredNorm();
-      ++n;
-    }
-  return std::sqrt(sum / n);
+  return GroundProjection(truth.cameras[c].body_from_camera, est.cameras[c].body_from_camera).rms_m;
 }
 
 ExtrinsicRefinementOptions TestOptions() {

@@ -255,6 +255,9 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
   impl->front_end = std::make_unique<FrontEnd>(std::move(front_end));
 
   const bool use_server = o.map_file.empty();
+  // The map server's client options, for the tile fetcher and the upload sender alike.
+  net::MapClientOptions client{o.server.address, o.server.token};
+  client.fresh_channel_after_unavailable = o.synchronous_network;
   if (!use_server) {
     auto map = OpenFileMapSource(o.map_file);
     if (!map.ok()) {
@@ -267,8 +270,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
       return absl::InvalidArgumentError("session: set map_file, or server.address and server.site");
     }
     net::ServerMapSourceOptions mo;
-    mo.server = {o.server.address, o.server.token};
-    mo.server.fresh_channel_after_unavailable = o.synchronous_network;
+    mo.server = client;
     mo.site = o.server.site;
     mo.level = o.server.level;
     mo.cache_dir = o.server.cache_dir;
@@ -286,9 +288,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     if (o.queue_dir.empty()) return absl::InvalidArgumentError("session: map_update needs queue_dir");
     if (o.keyframes_per_upload < 1) return absl::InvalidArgumentError("session: keyframes_per_upload < 1");
     impl->mapper = std::make_unique<LocalMapper>();
-    net::MapClientOptions co{o.server.address, o.server.token};
-    co.fresh_channel_after_unavailable = o.synchronous_network;
-    impl->upload_client = std::make_unique<net::MapClient>(co);
+    impl->upload_client = std::make_unique<net::MapClient>(client);
     net::UploadQueueOptions qo;
     qo.dir = o.queue_dir;
     qo.vehicle_id = o.vehicle_id;

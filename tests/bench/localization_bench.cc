@@ -53,7 +53,7 @@ struct Pass {
   std::string dir;
   Dataset ds;
   std::vector<FrameFeatures> frames;
-  std::vector<std::vector<ObservedCell>> observed;  // per frame, for the keyframes' negative evidence
+  std::vector<std::vector<ObservedCell>> observed;  // mapping pass: per frame, for negative evidence
   std::vector<SE2> gt;
   std::vector<double> frontend_ms;
 };
@@ -65,7 +65,9 @@ absl::StatusOr<SE2> NearestGroundTruth(const Dataset& ds, int64_t t) {
   return best->Planar();
 }
 
-absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segmenter, int max_frames) {
+// `mapping`: also each frame's observed cells, which only the map's keyframes use.
+absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segmenter, int max_frames,
+                                 bool mapping) {
   auto ds = Dataset::Open(dir);
   if (!ds.ok()) return ds.status();
   SegmenterOptions so;
@@ -95,7 +97,7 @@ absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segm
     if (!f.ok()) return f.status();
     pass.frontend_ms.push_back(Ms(t0, Clock::now()));
     pass.frames.push_back(std::move(*f));
-    pass.observed.push_back(ObservedCells(*fe, LocalMapperOptions{}));
+    if (mapping) pass.observed.push_back(ObservedCells(*fe, LocalMapperOptions{}));
     pass.gt.push_back(*gt);
     if ((i + 1) % 25 == 0 || i + 1 == n) std::fprintf(stderr, "\rfront end %s: %zu/%zu", dir.c_str(), i + 1, n);
   }
@@ -145,14 +147,14 @@ int Main(int argc, char** argv) {
   }
   const bool same_pass = loc_dir.empty() || loc_dir == map_dir;
 
-  auto map_pass = RunFrontEnd(map_dir, segmenter, max_frames);
+  auto map_pass = RunFrontEnd(map_dir, segmenter, max_frames, true);
   if (!map_pass.ok()) {
     std::fprintf(stderr, "localization_bench: %s\n", std::string(map_pass.status().message()).c_str());
     return 1;
   }
   absl::StatusOr<Pass> other = absl::UnknownError("");
   if (!same_pass) {
-    other = RunFrontEnd(loc_dir, segmenter, max_frames);
+    other = RunFrontEnd(loc_dir, segmenter, max_frames, false);
     if (!other.ok()) {
       std::fprintf(stderr, "localization_bench: %s\n", std::string(other.status().message()).c_str());
       return 1;

@@ -282,7 +282,7 @@ struct DriveOutput {
 // reach the server in the same order on every run.
 class Lockstep {
  public:
-  Lockstep(int vehicles, bool ordered) : n_(vehicles), ordered_(ordered) {
+  Lockstep(int vehicles, bool ordered) : ordered_(ordered) {
     for (int v = 0; v < vehicles; ++v) active_.push_back(v);
   }
   bool ordered() const { return ordered_; }
@@ -293,7 +293,7 @@ class Lockstep {
       return;
     }
     const uint64_t gen = gen_;
-    if (++count_ >= n_) {
+    if (++count_ >= active_.size()) {
       Release();
     } else {
       cv_.wait(lock, [&] { return gen_ != gen; });
@@ -313,7 +313,6 @@ class Lockstep {
   }
   void Leave(int vehicle) {
     std::lock_guard<std::mutex> lock(mu_);
-    --n_;
     const auto it = std::find(active_.begin(), active_.end(), vehicle);
     if (it != active_.end()) {
       const size_t i = static_cast<size_t>(it - active_.begin());
@@ -323,7 +322,7 @@ class Lockstep {
     }
     if (ordered_) {
       cv_.notify_all();
-    } else if (count_ > 0 && count_ >= n_) {
+    } else if (count_ > 0 && count_ >= active_.size()) {
       Release();
     }
   }
@@ -336,12 +335,11 @@ class Lockstep {
   }
   std::mutex mu_;
   std::condition_variable cv_;
-  int n_;
   const bool ordered_;
-  int count_ = 0;
+  size_t count_ = 0;  // arrived at this frame index (unordered)
   uint64_t gen_ = 0;
-  std::vector<int> active_;  // ordered: vehicles still driving, in turn order
-  size_t turn_ = 0;          // index into active_
+  std::vector<int> active_;  // vehicles still driving, in turn order
+  size_t turn_ = 0;          // ordered: index into active_
 };
 
 class FleetRunner {
