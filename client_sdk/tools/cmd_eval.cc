@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "client_sdk/tools/commands.h"
 #include "client_sdk/tools/frontend_flags.h"
 #include "common/eval/frontend_eval.h"
@@ -92,6 +93,10 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   std::printf("  %-44s %9.2f%%\n", "false lines (over 10 cm from any true edge)", 100 * s.false_fraction());
   std::printf("  %-44s %5.1f %5.1f %5.1f\n", "recall by range 0-2, 2-4, 4-6 m [%]", 100 * s.band_recall(0),
               100 * s.band_recall(1), 100 * s.band_recall(2));
+  std::string by_camera;
+  for (int c = 0; c < fe->stitcher().num_cameras() && c < FrontEndScore::kMaxCameras; ++c)
+    by_camera += absl::StrFormat(" %s %.1f", ds->rig().cameras[c].name, 100 * s.camera_precision(c));
+  std::printf("  %-44s%s\n", "precision by camera [%]", by_camera.c_str());
   std::printf("  %-44s %10.1f\n", "lines per frame", lines / n);
   std::printf("  %-44s %10.0f\n", "contour points per frame", points / n);
   std::printf("  %-44s %10.2f\n", "extracted line length per frame [m]", s.extracted_m / n);

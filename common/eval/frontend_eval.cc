@@ -28,6 +28,10 @@ void FrontEndScore::Add(const FrontEndScore& o) {
   false_m += o.false_m;
   visible_m += o.visible_m;
   recovered_m += o.recovered_m;
+  for (int c = 0; c < kMaxCameras; ++c) {
+    extracted_camera_m[c] += o.extracted_camera_m[c];
+    correct_camera_m[c] += o.correct_camera_m[c];
+  }
   for (int b = 0; b < kRangeBands; ++b) {
     visible_band_m[b] += o.visible_band_m[b];
     recovered_band_m[b] += o.recovered_band_m[b];
@@ -112,6 +116,14 @@ FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const S
       });
       s.extracted_m += len / n;
       if (correct) s.correct_m += len / n;
+      const Eigen::Vector2d cell = stitcher_.grid().BodyToCell(l.p0 + (k + 0.5) / n * (l.p1 - l.p0));
+      const int col = static_cast<int>(std::lround(cell.x())), row = static_cast<int>(std::lround(cell.y()));
+      const cv::Mat& owner = stitcher_.owner();
+      const int cam = col >= 0 && row >= 0 && col < owner.cols && row < owner.rows ? owner.at<int8_t>(row, col) : -1;
+      if (cam >= 0 && cam < FrontEndScore::kMaxCameras) {
+        s.extracted_camera_m[cam] += len / n;
+        if (correct) s.correct_camera_m[cam] += len / n;
+      }
       if (!near) s.artificial_m += len / n;
       if (!close) s.false_m += len / n;
     }

@@ -8,7 +8,8 @@
 //              true edge (field-of-view cuts, occluder outlines, false paint, and lines a few
 //              centimetres off a true edge); the part farther than `false_line_distance_m`
 //              from every true edge is reported on its own (lines that are no marking edge).
-// Recall is also reported per range band (0-2, 2-4, 4-6 m from the body origin).
+// Recall is also reported per range band (0-2, 2-4, 4-6 m from the body origin), precision per
+// camera (the owner of the line sample's bird's-eye cell).
 // "Visible": the ground point is seen by some camera with confidence >= the stitcher's
 // threshold, lies outside the vehicle footprint and outside every occluder, and the ray from
 // that camera to it passes no occluder (footprint prism up to its height). Uses the
@@ -54,6 +55,13 @@ struct FrontEndScore {
   double recall() const { return visible_m > 0 ? recovered_m / visible_m : 0.0; }
   double artificial_fraction() const { return extracted_m > 0 ? artificial_m / extracted_m : 0.0; }
   double false_fraction() const { return extracted_m > 0 ? false_m / extracted_m : 0.0; }
+  // Extracted and correct length by the camera that owns the line sample's cell.
+  static constexpr int kMaxCameras = 8;
+  double extracted_camera_m[kMaxCameras] = {};
+  double correct_camera_m[kMaxCameras] = {};
+  double camera_precision(int c) const {
+    return extracted_camera_m[c] > 0 ? correct_camera_m[c] / extracted_camera_m[c] : 0.0;
+  }
   double band_recall(int b) const {
     return visible_band_m[b] > 0 ? recovered_band_m[b] / visible_band_m[b] : 0.0;
   }
