@@ -39,6 +39,7 @@ absl::Status CheckMergeOptions(const MergeOptions& o, const std::string& where) 
   if (!(o.registration_min_overlap >= 0 && o.registration_min_overlap <= 1))
     return bad("registration_min_overlap must be in [0, 1]");
   if (!(o.registration_max_chi2 > 0)) return bad("registration_max_chi2 must be > 0");
+  if (!(o.geometry_memory_uploads >= 1)) return bad("geometry_memory_uploads must be >= 1");
   return absl::OkStatus();
 }
 
@@ -123,7 +124,7 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
                            {"max_vote_log_odds", "max_log_odds", "publish_log_odds",
                             "miss_log_odds", "remove_log_odds", "min_observed_fraction",
                             "min_observed_length_m", "register_keyframes", "registration_min_overlap",
-                            "registration_max_chi2"}))
+                            "registration_max_chi2", "geometry_memory_uploads"}))
                .ok()) {
         return st;
       }
@@ -138,6 +139,7 @@ absl::Status LoadServerConfig(const std::string& path, ServerConfig* c) {
       Read(m, "register_keyframes", &o.register_keyframes);
       Read(m, "registration_min_overlap", &o.registration_min_overlap);
       Read(m, "registration_max_chi2", &o.registration_max_chi2);
+      Read(m, "geometry_memory_uploads", &o.geometry_memory_uploads);
     }
   } catch (const YAML::Exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": ", e.what()));

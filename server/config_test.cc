@@ -54,6 +54,7 @@ TEST(ServerConfig, BadValuesAreNamed) {
       {"merge: {min_observed_fraction: 1.5}\n", "min_observed_fraction"},
       {"merge: {min_observed_length_m: -1}\n", "min_observed_length_m"},
       {"merge: {registration_max_chi2: 0}\n", "registration_max_chi2"},
+      {"merge: {geometry_memory_uploads: 0}\n", "geometry_memory_uploads"},
       {"merge: {publish_log_odds: 9}\n", "publish_log_odds"},
       {"merge: {typo_key: 1}\n", "typo_key"},
       {"limits: {max_radius_m: far}\n", "server_config_test.yaml"},

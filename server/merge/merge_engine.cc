@@ -61,6 +61,7 @@ class MergeRun {
     result_.next_line_id = req_.next_line_id;
     RETURN_IF_ERROR(LoadWorkingSet(source));
     for (const MapKeyframe& kf : req_.keyframes) MergeKeyframe(kf);
+    ApplyGeometry();
     ApplyNegativeEvidence();
     Finish();
     return std::move(result_);
@@ -181,10 +182,20 @@ class MergeRun {
     }
     if (best) {
       ++result_.stats.matched;
-      const double wm = std::max(0.1, best->log_odds), wu = std::max(0.1, vote);
-      const Eigen::Vector2d lo = best_tile->tile.Origin();
-      const Eigen::Vector2d hi = lo + Eigen::Vector2d::Constant(req_.tile_size_m);
-      FuseGeometry(best, u, wm, wu, lo, hi);
+      // The geometry waits for the end of the upload (ApplyGeometry): its observations of
+      // this line first fuse among themselves.
+      const double wu = std::max(0.1, vote);
+      auto [pending, fresh] = pending_.try_emplace(best->id);
+      if (fresh) {
+        pending->second = {best_tile->tile.key, u, wu, best->observations};
+      } else {
+        const LineFeature f = FuseLines(ToLineFeature(pending->second.line), pending->second.weight, uf, wu);
+        pending->second.line.p0 = f.p0;
+        pending->second.line.p1 = f.p1;
+        pending->second.line.normal = f.normal;
+        pending->second.weight += wu;
+      }
+      pending->second.vote = std::max(pending->second.vote, wu);
       // One vote per upload and line: the strongest of its observations in this upload.
       double& applied = applied_votes_[best->id];
       if (vote > applied) {
@@ -215,6 +226,25 @@ class MergeRun {
     it->second.tile.lines.push_back(n);
     it->second.dirty = true;
     ++result_.stats.added;
+  }
+
+  // Step 3's geometry, once per line and upload: the upload's fused observation moves the map
+  // line as one more sample of a running mean over its last `geometry_memory_uploads`
+  // uploads. An upload's keyframes see a line with one localization error, so they count as
+  // one sample, weighted by its strongest vote.
+  void ApplyGeometry() {
+    for (const auto& [id, p] : pending_) {
+      auto it = tiles_.find(p.tile);
+      if (it == tiles_.end()) continue;
+      for (MapLine& m : it->second.tile.lines) {
+        if (m.id != id) continue;
+        const double samples = std::clamp<double>(p.prior_observations, 1.0, o_.geometry_memory_uploads);
+        const double wm = samples * o_.max_vote_log_odds;
+        const Eigen::Vector2d lo = it->second.tile.Origin();
+        FuseGeometry(&m, p.line, wm, p.vote, lo, lo + Eigen::Vector2d::Constant(req_.tile_size_m));
+        break;
+      }
+    }
   }
 
   // Step 5: map lines the upload saw the place of, but not the line.
@@ -293,6 +323,15 @@ class MergeRun {
   const MergeRequest& req_;
   std::map<TileKey, WorkTile> tiles_;
   std::map<uint64_t, double> applied_votes_;  // this upload's vote per line id
+  // This upload's observations of existing lines, fused, per line id (ApplyGeometry).
+  struct PendingGeometry {
+    TileKey tile;
+    MapLine line;                 // the observations fused
+    double weight = 0.0;          // their summed votes (for fusing them)
+    int32_t prior_observations = 1;  // the map line's uploads before this one
+    double vote = 0.0;            // their strongest vote: the upload's weight
+  };
+  std::map<uint64_t, PendingGeometry> pending_;
   std::set<uint64_t> seen_;                   // lines matched or created by this upload
   std::vector<const MapKeyframe*> negative_evidence_;  // keyframes certain enough for it
   mutable std::set<TileKey> visited_;

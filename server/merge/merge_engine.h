@@ -3,7 +3,8 @@
 // them into the next version's tiles:
 //   1. register each keyframe to the published map where they overlap (vehicle drift),
 //   2. associate its lines with map lines (the one test, CanMerge),
-//   3. matched lines gain votes (log-odds) and move by confidence-weighted fusion,
+//   3. matched lines gain votes (log-odds) and move as a running mean of the uploads that
+//      saw them (one sample per upload),
 //   4. unmatched lines enter as tentative map lines,
 //   5. negative evidence: map lines inside the observed-area mask that nothing matched lose
 //      votes and are removed at a threshold (inside: half of the line, or 8 m of a long
@@ -41,6 +42,12 @@ struct MergeOptions {
   double publish_log_odds = 4.0;   // tentative -> served (needs two agreeing uploads)
   double miss_log_odds = 3.0;      // subtracted per upload that sees the place but not the line
   double remove_log_odds = 0.0;    // removed at or below (even odds: no longer a marking)
+  // Geometry: a map line's position is the running mean of the uploads that matched it
+  // (one sample per upload), over at most this many uploads, so a later upload moves a
+  // confirmed line by 1/11 of its offset. Weighting the map by its log-odds instead (at most
+  // 8 against one upload's 3, applied once per keyframe) let every upload move a line by a
+  // quarter or more: the map followed the latest vehicles' localization errors.
+  int geometry_memory_uploads = 10;
   // An upload saw the place of a line when this fraction of its length lies inside the
   // union of its keyframes' observed areas, or at least `min_observed_length_m` of it does:
   // one upload (5 keyframes, about 10 m of route) never sees 80 % of a 30 m lane line, and

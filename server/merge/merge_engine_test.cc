@@ -1,6 +1,7 @@
 #include "server/merge/merge_engine.h"
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -176,6 +177,49 @@ TEST(MergeEngineTest, GeometryFusionAveragesNoise) {
     }
   }
   EXPECT_LT(worst, 0.03);  // single observations have sigma 2 cm per endpoint
+  // A running mean of 8 uploads: the midpoints' offsets shrink to about 2 / sqrt(8) cm.
+  double sum2 = 0.0;
+  int n = 0;
+  for (const LineFeature& l : w.lines)
+    for (const MapLine& m : site.Near(l)) {
+      sum2 += std::pow(l.SignedDistance(m.Midpoint()), 2);
+      ++n;
+    }
+  ASSERT_GT(n, 10);
+  EXPECT_LT(std::sqrt(sum2 / n), 0.01);
+}
+
+// A vehicle mislocalized by 10 cm uploads three keyframes of a lot eight uploads confirmed:
+// its observations are one sample of the lines' running mean, so they move a line by about
+// 1/11 of the offset, not by a quarter per keyframe.
+TEST(MergeEngineTest, OneMislocalizedUploadMovesConfirmedLinesLittle) {
+  const World w = MakeWorld();
+  std::mt19937 rng(4);
+  Site site;
+  for (int pass = 0; pass < 8; ++pass) site.Upload({Observe(w, SE2(5, 3, 0.0), &rng)});
+  // The vehicle believes it is at (5, 3) but is 10 cm further along x: it sees the lot 10 cm
+  // nearer, and places every line 10 cm short of where it is.
+  std::vector<MapKeyframe> off;
+  for (int k = 0; k < 3; ++k) {
+    MapKeyframe kf = Observe(w, SE2(5.1, 3, 0.0), &rng);
+    kf.world_from_keyframe = SE2(5, 3, 0.0);
+    off.push_back(kf);
+  }
+  MergeOptions no_registration;
+  no_registration.register_keyframes = false;  // the registration would undo the offset
+  site.engine = MergeEngine(no_registration);
+  site.Upload(off);
+  double worst = 0.0;
+  int n = 0;
+  for (const LineFeature& l : w.lines) {
+    if (std::abs(l.normal.x()) < 0.9) continue;  // the slot edges, across the offset
+    for (const MapLine& m : site.Near(l)) {
+      worst = std::max(worst, std::abs(m.Midpoint().x() - l.Midpoint().x()));
+      ++n;
+    }
+  }
+  EXPECT_GT(n, 10);
+  EXPECT_LT(worst, 0.015);
 }
 
 TEST(MergeEngineTest, DeletedMarkingGoneWithinThreePassesOthersStay) {
