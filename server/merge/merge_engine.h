@@ -43,11 +43,14 @@ struct MergeOptions {
   double miss_log_odds = 3.0;      // subtracted per upload that sees the place but not the line
   double remove_log_odds = 0.0;    // removed at or below (even odds: no longer a marking)
   // Geometry: a map line's position is the running mean of the uploads that matched it
-  // (one sample per upload), over at most this many uploads, so a later upload moves a
-  // confirmed line by 1/11 of its offset. Weighting the map by its log-odds instead (at most
-  // 8 against one upload's 3, applied once per keyframe) let every upload move a line by a
-  // quarter or more: the map followed the latest vehicles' localization errors.
-  int geometry_memory_uploads = 10;
+  // (one sample per upload), over at most this many uploads: a later upload moves a
+  // confirmed line by 1 / (memory + 1) of its offset. Weighting the map by its log-odds
+  // instead (at most 8 against one upload's 3, applied once per keyframe) let every upload
+  // move a line by a quarter or more per keyframe: the map followed the latest vehicles'
+  // localization errors. A longer memory (10) averages more noise but corrects a line first
+  // placed wrong (new paint mapped by a vehicle the stale map misled) more slowly
+  // (tests/bench/RESULTS.md, session 13).
+  int geometry_memory_uploads = 3;
   // An upload saw the place of a line when this fraction of its length lies inside the
   // union of its keyframes' observed areas, or at least `min_observed_length_m` of it does:
   // one upload (5 keyframes, about 10 m of route) never sees 80 % of a 30 m lane line, and

@@ -190,8 +190,9 @@ TEST(MergeEngineTest, GeometryFusionAveragesNoise) {
 }
 
 // A vehicle mislocalized by 10 cm uploads three keyframes of a lot eight uploads confirmed:
-// its observations are one sample of the lines' running mean, so they move a line by about
-// 1/11 of the offset, not by a quarter per keyframe.
+// its observations are one sample of the lines' running mean over geometry_memory_uploads,
+// so they move a line by 1 / (memory + 1) of the offset, not by a quarter or more per
+// keyframe.
 TEST(MergeEngineTest, OneMislocalizedUploadMovesConfirmedLinesLittle) {
   const World w = MakeWorld();
   std::mt19937 rng(4);
@@ -219,7 +220,9 @@ TEST(MergeEngineTest, OneMislocalizedUploadMovesConfirmedLinesLittle) {
     }
   }
   EXPECT_GT(n, 10);
-  EXPECT_LT(worst, 0.015);
+  const double expected = 0.10 / (no_registration.geometry_memory_uploads + 1);
+  EXPECT_LT(worst, expected + 0.005);
+  EXPECT_GT(worst, expected - 0.005);
 }
 
 TEST(MergeEngineTest, DeletedMarkingGoneWithinThreePassesOthersStay) {
