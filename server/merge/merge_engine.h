@@ -43,8 +43,8 @@ struct MergeOptions {
   double miss_log_odds = 3.0;      // subtracted per upload that sees the place but not the line
   double remove_log_odds = 0.0;    // removed at or below (even odds: no longer a marking)
   // Geometry: a map line's position is the running mean of the uploads that matched it
-  // (one sample per upload), over at most this many uploads: a later upload moves a
-  // confirmed line by 1 / (memory + 1) of its offset. Weighting the map by its log-odds
+  // (one sample per upload, weighted by its vote), over at most this many uploads: a later
+  // upload moves a confirmed line by at most 1 / (memory + 1) of its offset. Weighting the map by its log-odds
   // instead (at most 8 against one upload's 3, applied once per keyframe) let every upload
   // move a line by a quarter or more per keyframe: the map followed the latest vehicles'
   // localization errors. A longer memory (10) averages more noise but corrects a line first
