@@ -444,9 +444,8 @@ CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevSt
   out.points.reserve(features.points.size());
   for (const ContourPoint& p : features.points) {
     if (p.line_id < 0 || p.line_id >= static_cast<int>(features.lines.size())) continue;
-    const Eigen::Vector2d cell = stitcher.grid().BodyToCell(p.position);
-    const int col = static_cast<int>(std::lround(cell.x())), row = static_cast<int>(std::lround(cell.y()));
-    if (col < 0 || row < 0 || col >= owner.cols || row >= owner.rows) continue;
+    int col, row;
+    if (!stitcher.grid().CellOf(p.position, &col, &row)) continue;
     const int cam = owner.at<int8_t>(row, col);
     if (cam < 0) continue;
     if (check && !clear(row, col)) continue;

@@ -76,10 +76,8 @@ bool FrontEndEvaluator::Visible(const Eigen::Vector2d& p_w, const SE2& world_fro
   if (p.x() > stitch_.footprint_x_min_m && p.x() < stitch_.footprint_x_max_m &&
       std::abs(p.y()) < stitch_.footprint_y_half_m)
     return false;
-  const BevGrid& g = stitcher_.grid();
-  const Eigen::Vector2d cell = g.BodyToCell(p);
-  const int col = static_cast<int>(std::lround(cell.x())), row = static_cast<int>(std::lround(cell.y()));
-  if (col < 0 || row < 0 || col >= g.cols() || row >= g.rows()) return false;
+  int col, row;
+  if (!stitcher_.grid().CellOf(p, &col, &row)) return false;
   for (int c = 0; c < stitcher_.num_cameras(); ++c) {
     if (stitcher_.camera_confidence(c).at<float>(row, col) < o_.min_visible_confidence) continue;
     const Eigen::Vector2d cam_xy = world_from_body * Eigen::Vector2d(camera_positions_[c].head<2>());
@@ -116,10 +114,7 @@ FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const S
       });
       s.extracted_m += len / n;
       if (correct) s.correct_m += len / n;
-      const Eigen::Vector2d cell = stitcher_.grid().BodyToCell(l.p0 + (k + 0.5) / n * (l.p1 - l.p0));
-      const int col = static_cast<int>(std::lround(cell.x())), row = static_cast<int>(std::lround(cell.y()));
-      const cv::Mat& owner = stitcher_.owner();
-      const int cam = col >= 0 && row >= 0 && col < owner.cols && row < owner.rows ? owner.at<int8_t>(row, col) : -1;
+      const int cam = stitcher_.OwnerAt(l.p0 + (k + 0.5) / n * (l.p1 - l.p0));
       if (cam >= 0 && cam < FrontEndScore::kMaxCameras) {
         s.extracted_camera_m[cam] += len / n;
         if (correct) s.correct_camera_m[cam] += len / n;

@@ -7,11 +7,6 @@
 namespace lessmap {
 namespace {
 
-int OwnerAt(const BevStitcher& s, const Eigen::Vector2d& p) {
-  const Eigen::Vector2d c = s.grid().BodyToCell(p);
-  return s.owner().at<int8_t>(static_cast<int>(std::lround(c.y())), static_cast<int>(std::lround(c.x())));
-}
-
 LineFeature Line(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& normal) {
   LineFeature l;
   l.p0 = a;
@@ -33,7 +28,7 @@ TEST(FrontEndEvalTest, PrecisionOverallAndPerCamera) {
   e.b = {5.0, 1.0};
   e.normal = {1.0, 0.0};
   gt.edges.push_back(e);
-  const int front = OwnerAt(*stitcher, {5.0, 0.0}), left = OwnerAt(*stitcher, {1.0, 2.5});
+  const int front = stitcher->OwnerAt({5.0, 0.0}), left = stitcher->OwnerAt({1.0, 2.5});
   ASSERT_GE(front, 0);
   ASSERT_GE(left, 0);
   ASSERT_NE(front, left);

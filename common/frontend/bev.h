@@ -26,6 +26,7 @@
 // RemapBgr / RemapLabels, so one instance serves one thread at a time.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -62,6 +63,13 @@ class BevGrid {
   // Inverse of CellToBody: (col, row), not rounded.
   Eigen::Vector2d BodyToCell(const Eigen::Vector2d& p) const {
     return {(y_max_ - p.y()) / cell_m_ - 0.5, (x_max_ - p.x()) / cell_m_ - 0.5};
+  }
+  // The cell containing body point `p` (BodyToCell rounded); false outside the grid.
+  bool CellOf(const Eigen::Vector2d& p, int* col, int* row) const {
+    const Eigen::Vector2d c = BodyToCell(p);
+    *col = static_cast<int>(std::lround(c.x()));
+    *row = static_cast<int>(std::lround(c.y()));
+    return *col >= 0 && *row >= 0 && *col < cols_ && *row < rows_;
   }
   // Rotates a body-frame direction into image (col, row) axes and back.
   static Eigen::Vector2d BodyDirToCell(const Eigen::Vector2d& d) { return {-d.y(), -d.x()}; }
@@ -100,6 +108,11 @@ class BevStitcher {
   int num_cameras() const { return static_cast<int>(cameras_.size()); }
   // CV_8S owner camera per cell, -1 where unknown.
   const cv::Mat& owner() const { return owner_; }
+  // The owner camera of the cell containing body point `p`; -1 where unknown or outside.
+  int OwnerAt(const Eigen::Vector2d& p) const {
+    int col, row;
+    return grid_.CellOf(p, &col, &row) ? owner_.at<int8_t>(row, col) : -1;
+  }
   // CV_32F confidence of the owning camera per cell (0 where unknown).
   const cv::Mat& confidence() const { return confidence_; }
   // CV_8U 255 where the cell has an owner.

@@ -187,7 +187,8 @@ class MergeRun {
       const double wu = std::max(0.1, vote);
       auto [pending, fresh] = pending_.try_emplace(best->id);
       if (fresh) {
-        pending->second = {best_tile->tile.key, u, wu, best->observations};
+        pending->second = {best_tile->tile.key, static_cast<size_t>(best - best_tile->tile.lines.data()), u, wu,
+                           best->observations};
       } else {
         const LineFeature f = FuseLines(ToLineFeature(pending->second.line), pending->second.weight, uf, wu);
         pending->second.line.p0 = f.p0;
@@ -234,16 +235,11 @@ class MergeRun {
   // one sample, weighted by its strongest vote.
   void ApplyGeometry() {
     for (const auto& [id, p] : pending_) {
-      auto it = tiles_.find(p.tile);
-      if (it == tiles_.end()) continue;
-      for (MapLine& m : it->second.tile.lines) {
-        if (m.id != id) continue;
-        const double samples = std::clamp<double>(p.prior_observations, 1.0, o_.geometry_memory_uploads);
-        const double wm = samples * o_.max_vote_log_odds;
-        const Eigen::Vector2d lo = it->second.tile.Origin();
-        FuseGeometry(&m, p.line, wm, p.vote, lo, lo + Eigen::Vector2d::Constant(req_.tile_size_m));
-        break;
-      }
+      Tile& tile = tiles_.at(p.tile).tile;
+      const double samples = std::clamp<double>(p.prior_observations, 1.0, o_.geometry_memory_uploads);
+      const Eigen::Vector2d lo = tile.Origin();
+      FuseGeometry(&tile.lines[p.index], p.line, samples * o_.max_vote_log_odds, p.vote, lo,
+                   lo + Eigen::Vector2d::Constant(req_.tile_size_m));
     }
   }
 
@@ -326,6 +322,7 @@ class MergeRun {
   // This upload's observations of existing lines, fused, per line id (ApplyGeometry).
   struct PendingGeometry {
     TileKey tile;
+    size_t index = 0;             // into the tile's lines (they are only appended to until then)
     MapLine line;                 // the observations fused
     double weight = 0.0;          // their summed votes (for fusing them)
     int32_t prior_observations = 1;  // the map line's uploads before this one
