@@ -59,32 +59,13 @@ LineFeature FitLine(const std::vector<RawPoint>& pts, const std::vector<int>& id
   return line;
 }
 
-// True when a `bad` cell lies within `reach` cells of contour cell `q` on its outward side:
-// along the outward normal `n_cell` (image axes) or 45 deg to either side of it. Leaving the
-// image counts as bad.
-bool BadOnOutwardSide(const cv::Mat& bad, const cv::Point& q, const Eigen::Vector2d& n_cell,
-                      int reach) {
-  static const Eigen::Rotation2Dd kTurns[3] = {Eigen::Rotation2Dd(-M_PI / 4), Eigen::Rotation2Dd(0.0),
-                                               Eigen::Rotation2Dd(M_PI / 4)};
-  for (const Eigen::Rotation2Dd& turn : kTurns) {
-    const Eigen::Vector2d d = turn * n_cell;
-    for (int k = 1; k <= reach; ++k) {
-      const int col = static_cast<int>(std::lround(q.x + k * d.x()));
-      const int row = static_cast<int>(std::lround(q.y + k * d.y()));
-      if (col < 0 || row < 0 || col >= bad.cols || row >= bad.rows) return true;
-      if (bad.at<uint8_t>(row, col)) return true;
-    }
-  }
-  return false;
-}
-
 }  // namespace
 
 FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat& confidence,
                                             const BevGrid& grid) {
   FrameFeatures out;
   const double cell = grid.cell_m();
-  // Paint mask and the mask of cells that make a contour point artificial (unknown, occluder).
+  // Paint mask and the mask of cells that make a contour point artificial.
   paint_.create(label.size(), CV_8U);
   bad_.create(label.size(), CV_8U);
   for (int r = 0; r < label.rows; ++r) {
@@ -96,6 +77,10 @@ FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat&
       p[c] = IsMarking(v) ? 255 : 0;
       b[c] = (v == Label::kInvalid || v == Label::kOther) ? 255 : 0;
     }
+  }
+  if (o_.artificial_radius_cells > 0) {
+    const int k = 2 * o_.artificial_radius_cells + 1;
+    cv::dilate(bad_, bad_, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
   }
   std::vector<std::vector<cv::Point>> contours;
   std::vector<cv::Vec4i> hierarchy;
@@ -123,6 +108,7 @@ FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat&
       const cv::Point& q = cont[i];
       pts[i].position = grid.CellToBody(q.x, q.y);
       pts[i].confidence = confidence.at<float>(q);
+      pts[i].artificial = bad_.at<uint8_t>(q) != 0;
       conf_sum += pts[i].confidence;
     }
     for (int i = 0; i < n; ++i) area2 += Cross(pts[i].position, pts[(i + 1) % n].position);
@@ -135,9 +121,6 @@ FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat&
           (pts[(i + hw) % n].position - pts[(i - hw + n) % n].position).normalized();
       pts[i].normal = right_is_out ? Eigen::Vector2d(t.y(), -t.x()) : Eigen::Vector2d(-t.y(), t.x());
     }
-    for (int i = 0; i < n; ++i)
-      pts[i].artificial = BadOnOutwardSide(bad_, cont[i], BevGrid::BodyDirToCell(pts[i].normal),
-                                           o_.artificial_radius_cells + 1);
     // Class by majority, voted by the cells 1.5 cells inside the edge: edge cells mix paint
     // and ground colour.
     for (int i = 0; i < n; ++i) {

@@ -5,10 +5,8 @@
 //      contours are dropped; a contour's class is the majority label of its cells;
 //   2. per contour point: position in B (half a cell outward, where the paint edge lies),
 //      tangent from a short window along the contour, normal from inside to outside;
-//      points whose outward side meets unknown or occluder cells within a few cells are
-//      artificial (the contour follows a field-of-view cut or an occluder boundary there)
-//      and dropped, which breaks the contour into runs; a true edge that ends at a cut has
-//      ground on its outward side and keeps its points up to the cut;
+//      points next to unknown or occluder cells are artificial (field-of-view cuts and
+//      occluder boundaries) and dropped, which breaks the contour into runs;
 //   3. region growing along each run: consecutive points whose normals agree with the
 //      cluster's mean normal form one line cluster (corners split, a bump of one point on a
 //      noisy edge does not, closed contours wrap);
@@ -35,11 +33,7 @@ struct ContourOptions {
   double max_normal_deviation_rad = 0.35;  // ~20 deg from the cluster's mean normal
   int min_cluster_points = 8;            // ~20 cm at 2.5 cm cells
   double max_fit_rms_m = 0.02;           // a worse cluster is split at its worst point
-  // A point is artificial when an unknown or occluder cell lies within this many cells + 1
-  // of it on its outward side (along the normal or 45 deg off it). Tested on seven worlds
-  // against the earlier rule (any such cell within 2 cells, all around), it raised precision
-  // by 0.2-0.7 points at equal recall (tests/bench/RESULTS.md, session 14).
-  int artificial_radius_cells = 2;
+  int artificial_radius_cells = 2;       // unknown / occluder cells this close: artificial
   // Region growing: up to this many consecutive points with a disagreeing normal, followed by
   // an agreeing one, stay in the cluster (a noisy far edge's one-cell bumps; corners turn
   // for good and still split).

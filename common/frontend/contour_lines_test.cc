@@ -149,20 +149,6 @@ TEST_F(ContourLinesTest, EdgesAtUnknownAndOccluderCellsAreArtificial) {
   }
 }
 
-TEST_F(ContourLinesTest, EdgeFacingGroundBesideAnOccluderIsKept) {
-  // What is left of a stripe beside a parked car: 5 cm of paint (two cells) between ground at
-  // y < 1.925 and the car at y > 1.975. The edge facing the car is its silhouette; the edge
-  // facing the ground is the marking's, although the car is two cells behind it.
-  Fill(Rect({4.0, 2.0}, 2.0, 0.15, 0.0), Label::kWhitePaint);
-  Fill(Rect({4.0, 2.5}, 3.0, 1.05, 0.0), Label::kOther);  // covers y > 1.975
-  const FrameFeatures f = Run();
-  ASSERT_EQ(f.lines.size(), 1u);
-  const LineFeature& l = f.lines[0];
-  EXPECT_LT(l.normal.y(), -0.999);
-  EXPECT_NEAR(l.Midpoint().y(), 1.925, 0.015);
-  EXPECT_GT(l.Length(), 1.8);
-}
-
 TEST_F(ContourLinesTest, BumpsOfANoisyEdgeDoNotSplitItsLine) {
   // 3 m edges whose boundary cells wander by one cell (half of them a bump out or a dent in),
   // as a far marking's do in a noisy night image. Pieces shorter than min_cluster_points are
