@@ -169,24 +169,9 @@ FrameFeatures ContourLineExtractor::Extract(const cv::Mat& label, const cv::Mat&
       }
       Eigen::Vector2d nsum = pts[idx[b]].normal;
       int e = b + 1;
-      const auto agrees = [&](int j) {
-        return j < m && idx[j] >= 0 && pts[idx[j]].normal.dot(nsum.normalized()) >= cos_dev;
-      };
-      while (e < m && idx[e] >= 0) {
-        if (agrees(e)) {
-          nsum += pts[idx[e]].normal;
-          ++e;
-          continue;
-        }
-        // A short run of disagreeing points followed by an agreeing one is a bump of a noisy
-        // edge, not a corner: the cluster takes it and goes on.
-        int g = e;
-        while (g - e < o_.max_glitch_points && g < m && idx[g] >= 0 && !agrees(g)) ++g;
-        if (g > e && agrees(g)) {
-          e = g;
-          continue;
-        }
-        break;
+      while (e < m && idx[e] >= 0 && pts[idx[e]].normal.dot(nsum.normalized()) >= cos_dev) {
+        nsum += pts[idx[e]].normal;
+        ++e;
       }
       clusters.emplace_back(b, e);
       b = e;

@@ -8,8 +8,7 @@
 //      points next to unknown or occluder cells are artificial (field-of-view cuts and
 //      occluder boundaries) and dropped, which breaks the contour into runs;
 //   3. region growing along each run: consecutive points whose normals agree with the
-//      cluster's mean normal form one line cluster (corners split, a bump of one point on a
-//      noisy edge does not, closed contours wrap);
+//      cluster's mean normal form one line cluster (corners split, closed contours wrap);
 //      curved clusters are split where the fit is worst;
 //   4. per cluster a PCA line fit: centroid and direction, endpoints from the extreme
 //      projections, confidence = mean point confidence, fit RMS.
@@ -34,10 +33,6 @@ struct ContourOptions {
   int min_cluster_points = 8;            // ~20 cm at 2.5 cm cells
   double max_fit_rms_m = 0.02;           // a worse cluster is split at its worst point
   int artificial_radius_cells = 2;       // unknown / occluder cells this close: artificial
-  // Region growing: up to this many consecutive points with a disagreeing normal, followed by
-  // an agreeing one, stay in the cluster (a noisy far edge's one-cell bumps; corners turn
-  // for good and still split).
-  int max_glitch_points = 1;
   int point_stride = 1;                  // keep every n-th clustered point in the output
 };
 

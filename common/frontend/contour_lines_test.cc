@@ -39,9 +39,7 @@ class ContourLinesTest : public ::testing::Test {
       out.push_back(centre + Rot(c, yaw));
     return out;
   }
-  FrameFeatures Run(const ContourOptions& options = {}) {
-    return ContourLineExtractor(options).Extract(label_, conf_, grid_);
-  }
+  FrameFeatures Run() { return ContourLineExtractor().Extract(label_, conf_, grid_); }
 
   BevGrid grid_;
   cv::Mat label_, conf_;
@@ -147,37 +145,6 @@ TEST_F(ContourLinesTest, EdgesAtUnknownAndOccluderCellsAreArtificial) {
     EXPECT_GT(p.position.x(), 2.9 + 0.04);
     EXPECT_LT(p.position.x(), 5.1 - 0.04);
   }
-}
-
-TEST_F(ContourLinesTest, BumpsOfANoisyEdgeDoNotSplitItsLine) {
-  // 3 m edges whose boundary cells wander by one cell (half of them a bump out or a dent in),
-  // as a far marking's do in a noisy night image. Pieces shorter than min_cluster_points are
-  // lost, so every split costs length.
-  const auto covered = [&](const ContourOptions& o) {
-    constexpr int kDensityMod = 4;
-    double total = 0.0;
-    for (uint32_t seed = 1; seed <= 20; ++seed) {
-      label_.setTo(uint8_t(Label::kGround));
-      Fill(Rect({4.0, 2.0}, 3.0, 0.3, 0.0), Label::kWhitePaint);
-      const int edge_col = static_cast<int>(std::lround(grid_.BodyToCell({4.0, 1.85 + 0.0125}).x()));
-      uint32_t state = seed * 2654435761u;
-      for (int r = 0; r < label_.rows; ++r) {
-        const double x = grid_.CellToBody(edge_col, r).x();
-        if (x < 2.7 || x > 5.3) continue;
-        state = state * 1664525u + 1013904223u;
-        const uint32_t v = (state >> 24) % kDensityMod;
-        if (v == 0) label_.at<uint8_t>(r, edge_col + 1) = uint8_t(Label::kWhitePaint);  // a bump out
-        else if (v == 1) label_.at<uint8_t>(r, edge_col) = uint8_t(Label::kGround);  // a dent in
-      }
-      for (const LineFeature& l : Run(o).lines)
-        if (l.normal.y() < -0.95 && std::abs(l.Midpoint().x() - 4.0) < 1.5) total += l.Length();
-    }
-    return total / (20 * 3.0);  // fraction of the edges' length in lines
-  };
-  EXPECT_GT(covered(ContourOptions{}), 0.90);
-  ContourOptions strict;
-  strict.max_glitch_points = 0;  // every disagreeing point ends the cluster
-  EXPECT_LT(covered(strict), 0.85);
 }
 
 TEST_F(ContourLinesTest, SmallAndUnconfidentContoursDropped) {
