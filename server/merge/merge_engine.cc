@@ -187,8 +187,8 @@ class MergeRun {
       const double wu = std::max(0.1, vote);
       auto [pending, fresh] = pending_.try_emplace(best->id);
       if (fresh) {
-        pending->second = {best_tile->tile.key, static_cast<size_t>(best - best_tile->tile.lines.data()), u, wu,
-                           best->observations};
+        const auto index = static_cast<size_t>(best - best_tile->tile.lines.data());
+        pending->second = {best_tile->tile.key, index, u, wu, best->observations};
       } else {
         const LineFeature f = FuseLines(ToLineFeature(pending->second.line), pending->second.weight, uf, wu);
         pending->second.line.p0 = f.p0;

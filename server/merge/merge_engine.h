@@ -44,12 +44,12 @@ struct MergeOptions {
   double remove_log_odds = 0.0;    // removed at or below (even odds: no longer a marking)
   // Geometry: a map line's position is the running mean of the uploads that matched it
   // (one sample per upload, weighted by its vote), over at most this many uploads: a later
-  // upload moves a confirmed line by at most 1 / (memory + 1) of its offset. Weighting the map by its log-odds
-  // instead (at most 8 against one upload's 3, applied once per keyframe) let every upload
-  // move a line by a quarter or more per keyframe: the map followed the latest vehicles'
-  // localization errors. A longer memory (10) averages more noise but corrects a line first
-  // placed wrong (new paint mapped by a vehicle the stale map misled) more slowly
-  // (tests/bench/RESULTS.md, session 13).
+  // upload moves a confirmed line by at most 1 / (memory + 1) of its offset. Weighting the
+  // map by its log-odds instead (at most 8 against one upload's 3, applied once per
+  // keyframe) let every upload move a line by a quarter or more per keyframe: the map
+  // followed the latest vehicles' localization errors. A longer memory (10) averages more
+  // noise but corrects a line first placed wrong (new paint mapped by a vehicle the stale map
+  // misled) more slowly (tests/bench/RESULTS.md, session 13).
   int geometry_memory_uploads = 3;
   // An upload saw the place of a line when this fraction of its length lies inside the
   // union of its keyframes' observed areas, or at least `min_observed_length_m` of it does:
