@@ -242,7 +242,10 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
   last_world_ = *candidate_;
   since_fix_m_ = 0.0;
   start_tracked_m_ = 0.0;
+  ++start_id_;
   candidate_.reset();
+  out.start_id = start_id_;
+  out.start_confirmed = options_.start_confirm_m <= 0.0;
   out.covariance = cov;
   out.status = LocalizationStatus::kLocalized;
   out.valid = true;
@@ -368,6 +371,8 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   last_world_ = window_.back().world_pose;
   out.world_from_body = last_world_;
   out.valid = valid;
+  out.start_id = start_id_;
+  out.start_confirmed = start_tracked_m_ >= options_.start_confirm_m;
   if (valid) {
     out.covariance = s.fix_covariance;
     out.status = LocalizationStatus::kLocalized;

@@ -119,6 +119,13 @@ struct LocalizationResult {
   SE2 predicted;
   double since_fix_m = 0.0;
   bool relocalized = false;  // this valid fix came from, or was checked by, the relocalization search
+  // The start-up this result hangs from: counts the start-ups since the localizer was made
+  // (a new number after a withdrawn start-up or a new hint; 0 before the first), and whether
+  // it is confirmed (tracked for `start_confirm_m`; until then it may still be withdrawn).
+  // A map update keeps what it builds from an unconfirmed start-up until it is confirmed,
+  // and drops it when the start-up is withdrawn.
+  int start_id = 0;
+  bool start_confirmed = false;
 };
 
 class Localizer {
@@ -196,6 +203,7 @@ class Localizer {
   SE2 last_world_;
   double since_fix_m_ = 0.0;
   double start_tracked_m_ = 0.0;  // driven from the start-up to the last valid fix
+  int start_id_ = 0;              // start-ups so far (LocalizationResult::start_id)
   int64_t last_ns_ = 0;
   // The reference fix for the next gyro-bias measurement: time, world yaw, odometry yaw, yaw
   // variance, and the bias the odometry applied then.

@@ -403,6 +403,26 @@ TEST(Localizer, WithdrawsAStartUpOnALookAlikeOnceItLosesTheMap) {
   EXPECT_GT(worst_start, 1.6) << "the look-alike this test needs";
   EXPECT_GT(localized_after, 100);
   EXPECT_LT(max_after, 0.05);
+
+  // The map update's contract: the look-alike start-up is never reported confirmed, the one
+  // after the withdrawal has a new number and is confirmed once tracked for 20 m.
+  const LocalizerOptions o;
+  int first_id = 0, last_id = 0;
+  bool lookalike_confirmed = false;
+  double confirmed_at_x = -1.0;
+  for (size_t i = 0; i < d.frames.size(); ++i) {
+    const LocalizationResult& r = d.frames[i];
+    if (r.status == LocalizationStatus::kInitializing) continue;
+    if (first_id == 0) first_id = r.start_id;
+    last_id = r.start_id;
+    if (r.start_id == first_id) lookalike_confirmed = lookalike_confirmed || r.start_confirmed;
+    if (r.start_id != first_id && r.start_confirmed && confirmed_at_x < 0.0) confirmed_at_x = d.truth[i].x();
+  }
+  EXPECT_EQ(first_id, 1);
+  EXPECT_GT(last_id, first_id) << "the withdrawn start-up and the next one share a number";
+  EXPECT_FALSE(lookalike_confirmed) << "the look-alike start-up was confirmed";
+  EXPECT_GT(confirmed_at_x, 8.0 + o.start_confirm_m) << "confirmed before it was tracked for start_confirm_m";
+  EXPECT_LT(confirmed_at_x, 50.0);
 }
 
 }  // namespace

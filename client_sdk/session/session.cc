@@ -83,11 +83,51 @@ struct Session::Impl {
   SE2 last_pose;                           // the previous frame's pose
   std::vector<Held> held;
 
+  // A start-up on probation (DESIGN.md section 12): until the localizer confirms it, the
+  // keyframes built from it wait here, so a start on a look-alike that the localizer
+  // withdraws a few metres later uploads nothing (fleet lot 3, tests/bench/RESULTS.md,
+  // session 15: two such starts in one round put a copy of the lot's start 0.4 m aside).
+  int start_id = 0;
+  bool start_confirmed = false;
+  std::vector<MapKeyframe> probation;
+
   absl::Status QueueKeyframe(const LocalKeyframe& kf, const Eigen::Matrix3d& covariance, bool valid) {
-    batch.push_back(kf.ToMapKeyframe(next_keyframe_id++, SE2::Identity(), covariance, valid,
-                                     mapper->options().observed_cell_m));
+    MapKeyframe m = kf.ToMapKeyframe(next_keyframe_id++, SE2::Identity(), covariance, valid,
+                                     mapper->options().observed_cell_m);
+    if (!start_confirmed) {
+      probation.push_back(std::move(m));
+      return absl::OkStatus();
+    }
+    return Batch(std::move(m));
+  }
+  absl::Status Batch(MapKeyframe kf) {
+    batch.push_back(std::move(kf));
     ++stats.keyframes;
     if (static_cast<int>(batch.size()) >= options.keyframes_per_upload) return SendBatch();
+    return absl::OkStatus();
+  }
+  // The start-up stands: its keyframes go out in their order.
+  absl::Status ReleaseProbation() {
+    std::vector<MapKeyframe> kfs = std::move(probation);
+    probation.clear();
+    for (MapKeyframe& kf : kfs) RETURN_IF_ERROR(Batch(std::move(kf)));
+    return absl::OkStatus();
+  }
+  // Tracking ended (a withdrawn start-up, a new hint): the open keyframe and the held ones
+  // hang from a pose that no longer counts. Kept when the start-up had been confirmed (a new
+  // hint after it), dropped with the probation keyframes when not.
+  absl::Status EndStart() {
+    std::optional<LocalKeyframe> closed = mapper->Flush();
+    if (start_confirmed) {
+      if (closed) RETURN_IF_ERROR(Closed(*closed));
+    } else {
+      stats.keyframes_withdrawn += static_cast<int64_t>(probation.size() + held.size()) + (closed ? 1 : 0);
+      probation.clear();
+    }
+    held.clear();
+    in_stretch = false;
+    have_fix = false;
+    start_confirmed = false;
     return absl::OkStatus();
   }
   absl::Status Closed(const LocalKeyframe& kf) {
@@ -400,17 +440,17 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
     if (s.mapper && !s.first_visit) {
       // Map update from the fused world trajectory, localized or carried by the odometry
       // through an unlocalized stretch; nothing while initializing.
-      if (r.status != LocalizationStatus::kInitializing) {
-        const LocalMapperOptions& mo = s.mapper->options();
-        RETURN_IF_ERROR(s.MapFrame(features, r,
-                                   ObservedCells(*s.front_end, mo)));
+      if (r.status == LocalizationStatus::kInitializing) {
+        if (s.start_id != 0) RETURN_IF_ERROR(s.EndStart());
+        s.start_id = 0;
       } else {
-        if (std::optional<LocalKeyframe> closed = s.mapper->Flush()) RETURN_IF_ERROR(s.Closed(*closed));
-        // A start-up the localizer withdrew: the keyframes held since its fix hang from a pose
-        // that no longer counts.
-        s.held.clear();
-        s.in_stretch = false;
-        s.have_fix = false;
+        // A start-up the localizer withdrew and replaced within one frame.
+        if (r.start_id != s.start_id && s.start_id != 0) RETURN_IF_ERROR(s.EndStart());
+        s.start_id = r.start_id;
+        s.start_confirmed = r.start_confirmed;
+        if (s.start_confirmed && !s.probation.empty()) RETURN_IF_ERROR(s.ReleaseProbation());
+        const LocalMapperOptions& mo = s.mapper->options();
+        RETURN_IF_ERROR(s.MapFrame(features, r, ObservedCells(*s.front_end, mo)));
       }
     }
     if (s.queue && s.options.synchronous_network && t >= s.upload_due_ns && s.queue->pending() > 0 &&
@@ -448,6 +488,9 @@ absl::Status Session::Flush(std::chrono::milliseconds timeout) {
       RETURN_IF_ERROR(impl_->Closed(*closed));
     }
     RETURN_IF_ERROR(impl_->QueueHeld());  // no fix came back: as carried
+    // The drive ends before its start-up was confirmed, and it was not withdrawn: it stands.
+    impl_->start_confirmed = true;
+    RETURN_IF_ERROR(impl_->ReleaseProbation());
     RETURN_IF_ERROR(impl_->SendBatch());
     queue = impl_->queue.get();
   }

@@ -564,6 +564,9 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   if (st.first_visit)
     Progress(absl::StrFormat("round %d %s: first visit mapped, %lld keyframes, %lld loop closures", spec.round,
                              fv.id, static_cast<long long>(st.keyframes), static_cast<long long>(st.loops_accepted)));
+  if (st.keyframes_withdrawn > 0)
+    Progress(absl::StrFormat("round %d %s: %lld keyframes of a withdrawn start-up not uploaded", spec.round, fv.id,
+                             static_cast<long long>(st.keyframes_withdrawn)));
   rep.frames = static_cast<int>(n);
   rep.keyframes = st.keyframes;
   rep.uploads_enqueued = st.uploads_enqueued;

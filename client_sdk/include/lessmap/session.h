@@ -113,6 +113,9 @@ struct SessionStats {
   int64_t frames = 0;
   int64_t localized_frames = 0;
   int64_t keyframes = 0;          // closed keyframes queued for upload
+  // Keyframes built from a start-up the localizer withdrew before confirming it (a start on
+  // a look-alike): never queued.
+  int64_t keyframes_withdrawn = 0;
   // Map update through unlocalized stretches (ODOMETRY_ONLY, LOST): keyframes started there
   // from the pose the odometry carried, and of those, corrected when a fix came back.
   int64_t keyframes_carried = 0;
