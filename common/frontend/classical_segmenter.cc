@@ -9,9 +9,7 @@
 // any paint stroke (computed at 1/4 resolution), paint where g exceeds the background both by
 // a ratio (gain, vignetting and shadows multiply and cancel) and by an absolute margin (noise
 // at night). Colour: the cell's colour is white-balanced by the frame's ground colour; yellow
-// paint lacks blue. The same stroke test runs on yellowness ((R + G) / 2 - B, white-balanced),
-// which finds yellow paint where its brightness barely differs from the ground's: under a
-// garage's light pool the ground is as bright as the paint. Occluders (cars in random colours, grey pillars, their shadows on the
+// paint lacks blue. Occluders (cars in random colours, grey pillars, their shadows on the
 // image) are large regions whose colour or brightness departs from the ground's: they become
 // kOther.
 #include <algorithm>
@@ -52,92 +50,22 @@ class ClassicalSegmenter : public Segmenter {
     }
     if (bgr.size() != ctx_.known_mask.size())
       return absl::InvalidArgumentError("classical segmenter: image does not match the grid");
+    const double cell = ctx_.cell_m;
 
     // Brightness g = (R + G) / 2; a smoothed copy detects paint against noise, the raw one
     // places its edges.
     cv::transform(bgr, raw_, cv::Matx13f(0.f, 0.5f, 0.5f));
-    StrokeLevels(raw_, &grey_, &peak_, &background_);
-    // Ground colour of this frame for white balance: mean BGR of the known, dark-enough cells.
-    cv::resize(bgr, small_bgr_, small_.size(), 0, 0, cv::INTER_AREA);
-    cv::resize(ctx_.known_mask, small_known_, small_.size(), 0, 0, cv::INTER_NEAREST);
-    const cv::Scalar ground = cv::mean(small_bgr_, small_known_);
-    const double wb_b = std::max(ground[0], 1.0), wb_g = std::max(ground[1], 1.0),
-                 wb_r = std::max(ground[2], 1.0);
-
-    // Yellowness: white-balanced (R + G) / 2 minus B, 128 on grey ground, 64 levels per unit.
-    // Yellow paint stands out in it where its brightness does not: on ground lit as brightly
-    // (a light pool, sun) or when the paint is worn dark.
-    const bool use_yellow = o_.min_yellow_contrast > 0.0;
-    if (use_yellow) {
-      cv::transform(bgr, yraw_, cv::Matx14f(static_cast<float>(-64.0 / wb_b), static_cast<float>(32.0 / wb_g),
-                                            static_cast<float>(32.0 / wb_r), 128.f));
-      StrokeLevels(yraw_, &ygrey_, &ypeak_, &ybackground_);
-    }
-
-    cv::Mat label(bgr.size(), CV_8U, cv::Scalar(static_cast<uint8_t>(Label::kGround)));
-    const float ycontrast = static_cast<float>(o_.min_yellow_contrast * 64.0);
-    const float ydark = static_cast<float>(o_.min_yellow_brightness);
-    const float ratio = static_cast<float>(o_.min_ratio);
-    const float contrast = static_cast<float>(o_.min_contrast);
-    const double yellow = o_.max_yellow_blue_fraction;
-    for (int r = 0; r < bgr.rows; ++r) {
-      const uint8_t* g = grey_.ptr<uint8_t>(r);
-      const uint8_t* raw = raw_.ptr<uint8_t>(r);
-      const uint8_t* peak = peak_.ptr<uint8_t>(r);
-      const uint8_t* b = background_.ptr<uint8_t>(r);
-      const uint8_t* known = ctx_.known_mask.ptr<uint8_t>(r);
-      const cv::Vec3b* px = bgr.ptr<cv::Vec3b>(r);
-      const uint8_t* yg = use_yellow ? ygrey_.ptr<uint8_t>(r) : nullptr;
-      const uint8_t* yr = use_yellow ? yraw_.ptr<uint8_t>(r) : nullptr;
-      const uint8_t* yp = use_yellow ? ypeak_.ptr<uint8_t>(r) : nullptr;
-      const uint8_t* yb = use_yellow ? ybackground_.ptr<uint8_t>(r) : nullptr;
-      uint8_t* out = label.ptr<uint8_t>(r);
-      for (int c = 0; c < bgr.cols; ++c) {
-        if (!known[c]) {
-          out[c] = static_cast<uint8_t>(Label::kInvalid);
-          continue;
-        }
-        const float bv = b[c], pv = peak[c];
-        // The same test on yellowness: a yellow stroke nearby, this cell on its yellow side, and
-        // not much darker than the ground (a dark brown stain is no paint).
-        if (use_yellow) {
-          const float ybv = yb[c], ypv = yp[c];
-          if (ypv - ybv >= ycontrast && 2.f * yr[c] >= ypv + ybv && yg[c] - ybv >= 0.5f * ycontrast &&
-              raw[c] >= ydark * bv) {
-            out[c] = static_cast<uint8_t>(Label::kYellowPaint);
-            continue;
-          }
-        }
-        // The stroke nearby must be paint (ratio and contrast), and this cell must be on the
-        // paint side of the half-contrast level.
-        if (pv < ratio * bv || pv - bv < contrast) continue;
-        if (2.f * raw[c] < pv + bv || g[c] - bv < 0.5f * contrast) continue;
-        const double nb = px[c][0] / wb_b;
-        const double nrg = 0.5 * (px[c][1] / wb_g + px[c][2] / wb_r);
-        out[c] = static_cast<uint8_t>(nb < yellow * nrg ? Label::kYellowPaint : Label::kWhitePaint);
-      }
-    }
-    MarkOccluders(bgr, ground, &label);
-    return label;
-  }
-
- private:
-  // For one CV_8U channel `raw`: `smoothed` (box filter against noise), `peak` (its largest
-  // value within about one stroke width, so an edge cell sees the stroke's middle) and
-  // `background` (grey-level opening wider than any stroke, so paint is removed from it).
-  void StrokeLevels(const cv::Mat& raw, cv::Mat* smoothed, cv::Mat* peak, cv::Mat* background) {
-    const double cell = ctx_.cell_m;
     const int k = OddCells(o_.smoothing_m, cell);
-    if (k > 1) cv::blur(raw, *smoothed, cv::Size(k, k));
-    else raw.copyTo(*smoothed);
+    if (k > 1) cv::blur(raw_, grey_, cv::Size(k, k));
+    else raw_.copyTo(grey_);
     // Local paint level: the brightest cell within about one stroke width. An edge lies where
-    // the level is halfway between background and paint, independent of blur.
+    // the brightness is halfway between background and paint, independent of blur.
     const int pk = OddCells(o_.stroke_window_m, cell, 3);
-    cv::dilate(*smoothed, *peak, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(pk, pk)));
+    cv::dilate(grey_, peak_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(pk, pk)));
 
     // Local background: opening at quarter resolution; unknown cells must not pull the
     // minimum down, so they are set to white first (see the opening's support argument).
-    smoothed->copyTo(work_);
+    grey_.copyTo(work_);
     work_.setTo(255, unknown_);
     constexpr int kDown = 4;
     cv::resize(work_, small_, cv::Size(), 1.0 / kDown, 1.0 / kDown, cv::INTER_AREA);
@@ -154,9 +82,47 @@ class ClassicalSegmenter : public Segmenter {
     cv::erode(small_known_, small_known_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(w, w)));
     cv::dilate(small_, small_dilated_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
     small_dilated_.copyTo(small_, small_known_);
-    cv::resize(small_, *background, raw.size(), 0, 0, cv::INTER_LINEAR);
+    cv::resize(small_, background_, grey_.size(), 0, 0, cv::INTER_LINEAR);
+
+    // Ground colour of this frame for white balance: mean BGR of the known, dark-enough cells.
+    cv::resize(bgr, small_bgr_, small_.size(), 0, 0, cv::INTER_AREA);
+    cv::resize(ctx_.known_mask, small_known_, small_.size(), 0, 0, cv::INTER_NEAREST);
+    const cv::Scalar ground = cv::mean(small_bgr_, small_known_);
+    const double wb_b = std::max(ground[0], 1.0), wb_g = std::max(ground[1], 1.0),
+                 wb_r = std::max(ground[2], 1.0);
+
+    cv::Mat label(bgr.size(), CV_8U, cv::Scalar(static_cast<uint8_t>(Label::kGround)));
+    const float ratio = static_cast<float>(o_.min_ratio);
+    const float contrast = static_cast<float>(o_.min_contrast);
+    const double yellow = o_.max_yellow_blue_fraction;
+    for (int r = 0; r < bgr.rows; ++r) {
+      const uint8_t* g = grey_.ptr<uint8_t>(r);
+      const uint8_t* raw = raw_.ptr<uint8_t>(r);
+      const uint8_t* peak = peak_.ptr<uint8_t>(r);
+      const uint8_t* b = background_.ptr<uint8_t>(r);
+      const uint8_t* known = ctx_.known_mask.ptr<uint8_t>(r);
+      const cv::Vec3b* px = bgr.ptr<cv::Vec3b>(r);
+      uint8_t* out = label.ptr<uint8_t>(r);
+      for (int c = 0; c < bgr.cols; ++c) {
+        if (!known[c]) {
+          out[c] = static_cast<uint8_t>(Label::kInvalid);
+          continue;
+        }
+        const float bv = b[c], pv = peak[c];
+        // The stroke nearby must be paint (ratio and contrast), and this cell must be on the
+        // paint side of the half-contrast level.
+        if (pv < ratio * bv || pv - bv < contrast) continue;
+        if (2.f * raw[c] < pv + bv || g[c] - bv < 0.5f * contrast) continue;
+        const double nb = px[c][0] / wb_b;
+        const double nrg = 0.5 * (px[c][1] / wb_g + px[c][2] / wb_r);
+        out[c] = static_cast<uint8_t>(nb < yellow * nrg ? Label::kYellowPaint : Label::kWhitePaint);
+      }
+    }
+    MarkOccluders(bgr, ground, &label);
+    return label;
   }
 
+ private:
   // Large regions far from the ground colour become kOther.
   void MarkOccluders(const cv::Mat& bgr, const cv::Scalar& ground, cv::Mat* label) {
     const double cell = ctx_.cell_m;
@@ -194,7 +160,6 @@ class ClassicalSegmenter : public Segmenter {
   SegmenterContext ctx_;
   cv::Mat unknown_;
   cv::Mat raw_, peak_, grey_, work_, small_, background_, small_dilated_, small_bgr_, small_known_, occluder_, occluder_full_;
-  cv::Mat yraw_, ygrey_, ypeak_, ybackground_;  // the same for yellowness
 };
 
 }  // namespace

@@ -63,11 +63,6 @@ struct ClassicalSegmenterOptions {
   double stroke_window_m = 0.2;
   // Yellow when the blue ratio to background falls this far below the red/green ratio.
   double max_yellow_blue_fraction = 0.82;
-  // Yellow paint is also found by its colour: white-balanced (R + G) / 2 - B above its local
-  // background by this much (0 turns it off), in cells at least `min_yellow_brightness` times
-  // as bright as the ground's background.
-  double min_yellow_contrast = 0.4;
-  double min_yellow_brightness = 0.8;
   // Occluders: cells whose colour is far from the ground's local colour and that form
   // regions larger than `min_occluder_area_m2` are kOther.
   double occluder_chroma = 28.0;
