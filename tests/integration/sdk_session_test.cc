@@ -36,7 +36,10 @@ std::unique_ptr<sim::SimVehicle> Vehicle() {
 SE2 Planar(const Eigen::Isometry3d& p) { return SE2::FromIsometry3(p); }
 
 // Keyframes of the drive from ground-truth poses, uploaded twice (publishes the lines).
-void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames) {
+// Keyframes that start within `moved_first_m` of the drive's start are moved by `moved_by`
+// (world frame): a map whose start area is where it was before a repaint.
+void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames, double moved_first_m = 0.0,
+                      const Eigen::Vector2d& moved_by = Eigen::Vector2d::Zero()) {
   SegmenterOptions so;
   auto seg = CreateSegmenter(so);
   ASSERT_TRUE(seg.ok());
@@ -44,8 +47,10 @@ void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames) {
   ASSERT_TRUE(fe.ok()) << fe.status();
   LocalMapper mapper;
   std::vector<MapKeyframe> keyframes;
+  const Eigen::Vector2d start = Planar(v.RenderFrame(0).world_from_body).translation();
   auto add = [&](const LocalKeyframe& kf) {
-    keyframes.push_back(kf.ToMapKeyframe(keyframes.size() + 1, SE2::Identity(),
+    const bool moved = (kf.frame_from_keyframe.translation() - start).norm() < moved_first_m;
+    keyframes.push_back(kf.ToMapKeyframe(keyframes.size() + 1, moved ? SE2(moved_by, 0.0) : SE2::Identity(),
                                          Eigen::Matrix3d::Identity() * 1e-4, true,
                                          mapper.options().observed_cell_m));
   };
@@ -79,6 +84,7 @@ void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames) {
 struct DriveResult {
   int frames = 0, localized = 0, from_cache = 0;
   double sum_sq = 0.0, max_err = 0.0;
+  double last_err = 0.0;  // of the last LOCALIZED frame
   std::vector<double> frame_ms;
 };
 
@@ -108,6 +114,7 @@ DriveResult Drive(sdk::Session* s, const sim::SimVehicle& v, int frames) {
     const double e = std::hypot(pose->x - gt.x(), pose->y - gt.y());
     out.sum_sq += e * e;
     out.max_err = std::max(out.max_err, e);
+    out.last_err = e;
   }
   EXPECT_EQ(callbacks, out.frames);
   EXPECT_TRUE(s->LatestPose().has_value());
@@ -169,6 +176,47 @@ TEST(SdkSession, LocalizesWithMapUpdateThenOfflineFromCache) {
   EXPECT_EQ(r.from_cache, r.frames);
   EXPECT_GE(r.localized, r.frames * 8 / 10);
   EXPECT_LE(r.max_err, 0.2);
+}
+
+// A start on a look-alike: the map's first 8 m lie 1.9 m further along the drive (where they
+// were before a repaint, say), so the start view matches the map ahead of the vehicle. The
+// localizer takes it and keeps it along the aisle (its lines do not fix the position along
+// it), loses the map in the turn at its end, withdraws the start-up 3 m later and finds the
+// true place in the same frame (fleet lot 3, tests/bench/RESULTS.md, session 15). The
+// keyframes built from the look-alike are dropped, not uploaded.
+TEST(SdkSession, AStartUpOnALookAlikeUploadsNothingFromIt) {
+  auto v = Vehicle();
+  ASSERT_NE(v, nullptr);
+  const int frames = static_cast<int>(std::min<int64_t>(kMaxFrames, v->num_frames()));
+  SdkServer srv;
+  srv.Start("sdk_lookalike");
+  ASSERT_TRUE(WriteRig(v->calibration(), srv.dir + "/calib").ok());
+  const SE2 start = Planar(v->RenderFrame(0).world_from_body);
+  BuildMapOnServer(*v, &srv, frames, 8.0, start.Rotate(Eigen::Vector2d(1.9, 0.0)));
+
+  sdk::SessionOptions o;
+  o.calibration_dir = srv.dir + "/calib";
+  o.server = {srv.address, srv.car_token, "lot", 0, srv.dir + "/tiles"};
+  o.vehicle_id = "car-1";
+  o.initial_x = start.x() + 0.8;
+  o.initial_y = start.y() - 0.5;
+  o.initial_yaw = start.yaw() + 0.05;
+  o.map_update = true;
+  o.queue_dir = srv.dir + "/queue";
+  o.keyframes_per_upload = 3;
+  auto s = sdk::Session::Create(o);
+  ASSERT_TRUE(s.ok()) << s.status();
+  const DriveResult r = Drive(s->get(), *v, frames);
+  ASSERT_TRUE((*s)->Flush(milliseconds(30000)).ok());
+  const sdk::SessionStats st = (*s)->stats();
+  std::printf("look-alike start: %d/%d frames LOCALIZED, max %.3f m, %lld keyframes queued, %lld withdrawn\n",
+              r.localized, r.frames, r.max_err, static_cast<long long>(st.keyframes),
+              static_cast<long long>(st.keyframes_withdrawn));
+  std::fflush(stdout);
+  EXPECT_GT(r.max_err, 1.0) << "the look-alike start this test needs";
+  EXPECT_LT(r.last_err, 0.1) << "the start-up that replaced the look-alike";
+  EXPECT_GT(st.keyframes_withdrawn, 0);
+  EXPECT_EQ(st.uploads_acked, st.uploads_enqueued);
 }
 
 TEST(SdkSession, CreateNamesTheBadInput) {
