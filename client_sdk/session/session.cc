@@ -86,7 +86,7 @@ struct Session::Impl {
   // A start-up on probation (DESIGN.md section 12): until the localizer confirms it, the
   // keyframes built from it wait here, so a start on a look-alike that the localizer
   // withdraws a few metres later uploads nothing (fleet lot 3, tests/bench/RESULTS.md,
-  // session 15: two such starts in one round put a copy of the lot's start 0.4 m aside).
+  // session 15: two such starts in one round put a copy of the lot's start 0.3 m aside).
   int start_id = 0;
   bool start_confirmed = false;
   std::vector<MapKeyframe> probation;
@@ -488,7 +488,8 @@ absl::Status Session::Flush(std::chrono::milliseconds timeout) {
       RETURN_IF_ERROR(impl_->Closed(*closed));
     }
     RETURN_IF_ERROR(impl_->QueueHeld());  // no fix came back: as carried
-    // The drive ends before its start-up was confirmed, and it was not withdrawn: it stands.
+    // The drive ends (or pauses) before its start-up was confirmed, and it was not
+    // withdrawn: it stands. The next frame, if any, takes the localizer's word again.
     impl_->start_confirmed = true;
     RETURN_IF_ERROR(impl_->ReleaseProbation());
     RETURN_IF_ERROR(impl_->SendBatch());

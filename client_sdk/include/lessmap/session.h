@@ -80,7 +80,9 @@ struct SessionOptions {
   // and upload them. Needs the server map source and queue_dir. The vehicle keeps mapping
   // where it cannot localize (an unmapped aisle: ODOMETRY_ONLY, then LOST), from the pose the
   // odometry carries; those keyframes wait for the next fix, which corrects them along the
-  // stretch, and go up with their covariance (the server weighs them by it).
+  // stretch, and go up with their covariance (the server weighs them by it). The keyframes of
+  // a start-up wait until the localizer confirms it (tracked for 20 m) and are dropped when it
+  // withdraws it instead (a start on a look-alike; SessionStats::keyframes_withdrawn).
   bool map_update = false;
   std::string queue_dir;            // durable upload queue
   size_t max_pending_uploads = 512;  // beyond: the oldest pending upload is dropped
