@@ -81,6 +81,22 @@ void BuildMapOnServer(const sim::SimVehicle& v, SdkServer* srv, int frames, doub
   }
 }
 
+// A session on the server's map with map update on, from a coarse hint near the drive's start.
+sdk::SessionOptions MapUpdateSession(const SdkServer& srv, const sim::SimVehicle& v) {
+  sdk::SessionOptions o;
+  o.calibration_dir = srv.dir + "/calib";
+  o.server = {srv.address, srv.car_token, "lot", 0, srv.dir + "/tiles"};
+  o.vehicle_id = "car-1";
+  const SE2 start = Planar(v.RenderFrame(0).world_from_body);
+  o.initial_x = start.x() + 0.8;  // a coarse hint
+  o.initial_y = start.y() - 0.5;
+  o.initial_yaw = start.yaw() + 0.05;
+  o.map_update = true;
+  o.queue_dir = srv.dir + "/queue";
+  o.keyframes_per_upload = 3;
+  return o;
+}
+
 struct DriveResult {
   int frames = 0, localized = 0, from_cache = 0;
   double sum_sq = 0.0, max_err = 0.0;
@@ -131,17 +147,7 @@ TEST(SdkSession, LocalizesWithMapUpdateThenOfflineFromCache) {
   BuildMapOnServer(*v, &srv, frames);
   const int64_t map_uploads = srv.Stats().uploads();
 
-  sdk::SessionOptions o;
-  o.calibration_dir = srv.dir + "/calib";
-  o.server = {srv.address, srv.car_token, "lot", 0, srv.dir + "/tiles"};
-  o.vehicle_id = "car-1";
-  const SE2 start = Planar(v->RenderFrame(0).world_from_body);
-  o.initial_x = start.x() + 0.8;  // a coarse hint
-  o.initial_y = start.y() - 0.5;
-  o.initial_yaw = start.yaw() + 0.05;
-  o.map_update = true;
-  o.queue_dir = srv.dir + "/queue";
-  o.keyframes_per_upload = 3;
+  sdk::SessionOptions o = MapUpdateSession(srv, *v);
   {
     auto s = sdk::Session::Create(o);
     ASSERT_TRUE(s.ok()) << s.status();
@@ -194,17 +200,7 @@ TEST(SdkSession, AStartUpOnALookAlikeUploadsNothingFromIt) {
   const SE2 start = Planar(v->RenderFrame(0).world_from_body);
   BuildMapOnServer(*v, &srv, frames, 8.0, start.Rotate(Eigen::Vector2d(1.9, 0.0)));
 
-  sdk::SessionOptions o;
-  o.calibration_dir = srv.dir + "/calib";
-  o.server = {srv.address, srv.car_token, "lot", 0, srv.dir + "/tiles"};
-  o.vehicle_id = "car-1";
-  o.initial_x = start.x() + 0.8;
-  o.initial_y = start.y() - 0.5;
-  o.initial_yaw = start.yaw() + 0.05;
-  o.map_update = true;
-  o.queue_dir = srv.dir + "/queue";
-  o.keyframes_per_upload = 3;
-  auto s = sdk::Session::Create(o);
+  auto s = sdk::Session::Create(MapUpdateSession(srv, *v));
   ASSERT_TRUE(s.ok()) << s.status();
   const DriveResult r = Drive(s->get(), *v, frames);
   ASSERT_TRUE((*s)->Flush(milliseconds(30000)).ok());
