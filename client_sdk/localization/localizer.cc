@@ -245,7 +245,7 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
   ++start_id_;
   candidate_.reset();
   out.start_id = start_id_;
-  out.start_confirmed = options_.start_confirm_m <= 0.0;
+  out.start_confirmed = start_tracked_m_ >= options_.start_confirm_m;
   out.covariance = cov;
   out.status = LocalizationStatus::kLocalized;
   out.valid = true;
