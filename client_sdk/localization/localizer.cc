@@ -109,6 +109,7 @@ void Localizer::ResetTracking() {
   initialized_ = false;
   candidate_.reset();
   window_.clear();
+  fixes_.clear();
   reloc_candidate_.reset();
   yaw_ref_.reset();
 }
@@ -284,6 +285,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   absl::Status st = RefreshMap(predicted.translation());
   if (!st.ok()) return st;
   since_fix_m_ += rel.translation().norm();
+  path_m_ += rel.translation().norm();
 
   RegistrationPrior prior;
   prior.target_from_source = predicted;
@@ -303,6 +305,21 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   // that converged near the carried pose may sit on a look-alike next to the true place, so
   // the relocalization search checks it.
   const bool far = since_fix_m_ >= options_.relocalize_after_m;
+  if (far) fixes_.clear();
+  if (valid && !far && options_.map_moved_baseline_m > 0.0) {
+    // The newest fix at least the baseline back, if the fixes reach that far.
+    const PastFix* ref = nullptr;
+    for (const PastFix& f : fixes_)
+      if (path_m_ - f.path_m >= options_.map_moved_baseline_m) ref = &f;
+    if (ref != nullptr) {
+      const SE2 by_odometry = ref->odom.inverse() * odom.odom_from_body;
+      const SE2 by_map = ref->world.inverse() * r.target_from_source;
+      if ((by_odometry.inverse() * by_map).translation().norm() > options_.map_moved_max_m) {
+        valid = false;
+        out.map_moved = true;
+      }
+    }
+  }
   if (valid && !far) {
     reloc_candidate_.reset();
     reloc_frames_ = 0;
@@ -334,6 +351,8 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     s.fix_covariance = cov;
     since_fix_m_ = 0.0;
     LearnYawRate(frame.timestamp_ns, s.fix, cov, odom);
+    fixes_.push_back({path_m_, odom.odom_from_body, s.fix});
+    while (fixes_.size() > 1 && path_m_ - fixes_[1].path_m >= options_.map_moved_baseline_m) fixes_.pop_front();
   }
   // The window holds the last `window_size` fixes plus the current state; invalid frames in
   // between are not kept (their motion is in the odometry factor of the next state).

@@ -104,6 +104,15 @@ struct LocalizerOptions {
   double relocalize_radius_per_m = 0.04;
   double relocalize_min_radius_m = 1.5, relocalize_max_radius_m = 5.0;
   int relocalize_confirm = 2;
+  // A fix that moved against the odometry: over the last `map_moved_baseline_m` of fixes, the
+  // fixes' displacement differs from the odometry's by more than `map_moved_max_m`. Where a
+  // repaint moved the markings in view together (a slot row 0.3 m aside), the registration
+  // follows the stale map step by step while the odometry, relative and untouched by the
+  // map, does not; such a fix is not taken (ODOMETRY_ONLY), so the keyframes built there
+  // carry the driven pose and vote the moved lines out. After `relocalize_after_m` without a
+  // fix the relocalization takes over as after any gap. 0 turns the test off.
+  double map_moved_baseline_m = 4.0;
+  double map_moved_max_m = 0.10;
 };
 
 struct LocalizationResult {
@@ -119,6 +128,7 @@ struct LocalizationResult {
   SE2 predicted;
   double since_fix_m = 0.0;
   bool relocalized = false;  // this valid fix came from, or was checked by, the relocalization search
+  bool map_moved = false;   // the registration passed, but moved against the odometry (map_moved_*)
   // The start-up this result hangs from: counts the start-ups since the localizer was made
   // (a new number after a withdrawn start-up or a new hint; 0 before the first), and whether
   // it is confirmed (tracked for `start_confirm_m`; until then it may still be withdrawn).
@@ -202,6 +212,13 @@ class Localizer {
   SE2 last_odom_;
   SE2 last_world_;
   double since_fix_m_ = 0.0;
+  // Recent fixes (path driven, odometry pose, world pose) for the map_moved_* test.
+  struct PastFix {
+    double path_m;
+    SE2 odom, world;
+  };
+  std::deque<PastFix> fixes_;
+  double path_m_ = 0.0;
   double start_tracked_m_ = 0.0;  // driven from the start-up to the last valid fix
   int start_id_ = 0;              // start-ups so far (LocalizationResult::start_id)
   int64_t last_ns_ = 0;

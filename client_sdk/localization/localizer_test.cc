@@ -425,5 +425,51 @@ TEST(Localizer, WithdrawsAStartUpOnALookAlikeOnceItLosesTheMap) {
   EXPECT_LT(confirmed_at_x, 50.0);
 }
 
+// A repaint moved 20 m of a row 0.3 m across the aisle (stripes, their ends and the lane
+// line alike), and the map still holds the old paint. Where every line in view agrees on the
+// old place a registration alone follows the stale map 0.3 m aside within metres; the
+// odometry does not. The fixes that moved against it are not taken: the pose stays on the
+// driven path (ODOMETRY_ONLY, honestly) until the relocalization takes over after
+// `relocalize_after_m`, as after any gap, and past the stretch the vehicle localizes again.
+TEST(Localizer, DoesNotFollowMarkingsTheMapHoldsWhereTheyWereBeforeARepaint) {
+  static const std::vector<LineFeature> world = WorldEdges();
+  std::vector<MapLine> map = MapWithHole(world, 0.0, 0.0);
+  for (MapLine& m : map)
+    if (m.Midpoint().x() > 40.0 && m.Midpoint().x() < 60.0) {
+      m.p0.y() += 0.3;
+      m.p1.y() += 0.3;
+    }
+  const LocalizerOptions defaults;
+  // Worst error from where the moved paint comes into view to the first relocalization;
+  // moved fixes refused; LOCALIZED within 5 cm past the stretch.
+  auto run = [&](const LocalizerOptions& o, double* worst, int* moved, int* localized_after) {
+    const DriveResult d = Drive(o, 0.0, world, map, SE2(2.3, 0.2, 0.02), 90.0);
+    *worst = 0.0;
+    *moved = 0;
+    *localized_after = 0;
+    bool relocalized = false;
+    for (size_t i = 0; i < d.frames.size(); ++i) {
+      const LocalizationResult& r = d.frames[i];
+      const double x = d.truth[i].x();
+      const double e = (r.world_from_body.translation() - d.truth[i].translation()).norm();
+      relocalized = relocalized || (x > 40.0 - 7.0 && r.relocalized);
+      if (x > 40.0 - 7.0 && x < 60.0 && !relocalized) *worst = std::max(*worst, e);
+      *moved += r.map_moved;
+      if (x > 75.0) *localized_after += r.status == LocalizationStatus::kLocalized && e < 0.05;
+    }
+  };
+  double worst = 0.0, worst_without = 0.0;
+  int moved = 0, moved_without = 0, after = 0, after_without = 0;
+  run(defaults, &worst, &moved, &after);
+  LocalizerOptions without = defaults;
+  without.map_moved_baseline_m = 0.0;
+  run(without, &worst_without, &moved_without, &after_without);
+  EXPECT_GT(worst_without, 0.25) << "the stale stretch this test needs";
+  EXPECT_EQ(moved_without, 0);
+  EXPECT_LT(worst, 0.05) << "followed the stale map";
+  EXPECT_GT(moved, 10);
+  EXPECT_GT(after, 40) << "LOCALIZED within 5 cm past the stretch";
+}
+
 }  // namespace
 }  // namespace lessmap

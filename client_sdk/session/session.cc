@@ -459,6 +459,7 @@ absl::StatusOr<Pose> Session::AddFrame(int64_t t, const std::vector<cv::Mat>& im
     }
     ++s.stats.frames;
     s.stats.localized_frames += pose.status == PoseStatus::kLocalized;
+    s.stats.fixes_moved += r.map_moved;
     s.stats.last_frame_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     s.latest = pose;

@@ -567,6 +567,9 @@ DriveOutput FleetRunner::Drive(const DriveSpec& spec, Lockstep* lockstep) {
   if (st.keyframes_withdrawn > 0)
     Progress(absl::StrFormat("round %d %s: %lld keyframes of a withdrawn start-up not uploaded", spec.round, fv.id,
                              static_cast<long long>(st.keyframes_withdrawn)));
+  if (st.fixes_moved > 0)
+    Progress(absl::StrFormat("round %d %s: %lld fixes moved against the odometry, not taken", spec.round, fv.id,
+                             static_cast<long long>(st.fixes_moved)));
   rep.frames = static_cast<int>(n);
   rep.keyframes = st.keyframes;
   rep.uploads_enqueued = st.uploads_enqueued;

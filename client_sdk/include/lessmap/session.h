@@ -122,6 +122,9 @@ struct SessionStats {
   // from the pose the odometry carried, and of those, corrected when a fix came back.
   int64_t keyframes_carried = 0;
   int64_t keyframes_corrected = 0;
+  // Frames whose map registration passed but moved against the odometry, not taken
+  // (LocalizerOptions::map_moved_*: paint the map holds where it was before a repaint).
+  int64_t fixes_moved = 0;
   int64_t uploads_enqueued = 0;
   int64_t uploads_acked = 0;
   int64_t uploads_dropped = 0;
