@@ -109,8 +109,11 @@ struct LocalizerOptions {
   // repaint moved the markings in view together (a slot row 0.3 m aside), the registration
   // follows the stale map step by step while the odometry, relative and untouched by the
   // map, does not; such a fix is not taken (ODOMETRY_ONLY), so the keyframes built there
-  // carry the driven pose and vote the moved lines out. After `relocalize_after_m` without a
-  // fix the relocalization takes over as after any gap. 0 turns the test off.
+  // carry the driven pose and vote the moved lines out (fleet lots 3-8: the first pass over a
+  // repainted lot 20-59 % lower RMSE, stale lines left after three passes 0-1,
+  // tests/bench/RESULTS.md, session 16). A step in the map itself is refused the same way.
+  // After `relocalize_after_m` without a fix the relocalization takes over as after any gap:
+  // that far the odometry no longer tells. 0 turns the test off.
   double map_moved_baseline_m = 4.0;
   double map_moved_max_m = 0.10;
 };
