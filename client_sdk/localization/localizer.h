@@ -55,7 +55,7 @@ struct LocalizerOptions {
   // couple of metres (common/registration/alignment_search.h).
   AlignmentSearchOptions init_search = [] {
     AlignmentSearchOptions s;
-    s.hint_sigma_m = 2.0;
+    s.hint_sigma_m = 4.0;
     return s;
   }();
   // While the candidate is unconstrained (an aisle of parallel lines), the search runs again
