@@ -51,8 +51,10 @@ struct LocalizerOptions {
   Eigen::Vector3d min_localization_sigma = {0.01, 0.01, 0.002};
   // Without a valid result for this far the status becomes LOST.
   double lost_after_m = 25.0;
-  // Initialization search around the hint, the hint weighted as a measurement good to a
-  // couple of metres (common/registration/alignment_search.h).
+  // Initialization search around the hint, the hint weighted as a measurement good to a few
+  // metres (common/registration/alignment_search.h). At 2 m a hint 2.5 m off weighed the true
+  // place 0.6 times a place nearer the hint that overlapped 20 % less, and the start-up took
+  // that place after its wait (tests/bench/RESULTS.md, session 16).
   AlignmentSearchOptions init_search = [] {
     AlignmentSearchOptions s;
     s.hint_sigma_m = 4.0;
