@@ -306,14 +306,14 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
   // the relocalization search checks it.
   const bool far = since_fix_m_ >= options_.relocalize_after_m;
   if (far) fixes_.clear();
-  if (valid && !far && options_.map_moved_baseline_m > 0.0) {
-    // The newest fix at least the baseline back, if the fixes reach that far.
-    const PastFix* ref = nullptr;
-    for (const PastFix& f : fixes_)
-      if (path_m_ - f.path_m >= options_.map_moved_baseline_m) ref = &f;
-    if (ref != nullptr) {
-      const SE2 by_odometry = ref->odom.inverse() * odom.odom_from_body;
-      const SE2 by_map = ref->world.inverse() * r.target_from_source;
+  if (valid && options_.map_moved_baseline_m > 0.0) {
+    // The reference: the newest fix at least the baseline back, if the fixes reach that far
+    // (none after a gap: `far` cleared them).
+    while (fixes_.size() > 1 && path_m_ - fixes_[1].path_m >= options_.map_moved_baseline_m) fixes_.pop_front();
+    if (!fixes_.empty() && path_m_ - fixes_.front().path_m >= options_.map_moved_baseline_m) {
+      const PastFix& ref = fixes_.front();
+      const SE2 by_odometry = ref.odom.inverse() * odom.odom_from_body;
+      const SE2 by_map = ref.world.inverse() * r.target_from_source;
       if ((by_odometry.inverse() * by_map).translation().norm() > options_.map_moved_max_m) {
         valid = false;
         out.map_moved = true;
@@ -351,8 +351,7 @@ absl::StatusOr<LocalizationResult> Localizer::ProcessFrame(const FrameFeatures& 
     s.fix_covariance = cov;
     since_fix_m_ = 0.0;
     LearnYawRate(frame.timestamp_ns, s.fix, cov, odom);
-    fixes_.push_back({path_m_, odom.odom_from_body, s.fix});
-    while (fixes_.size() > 1 && path_m_ - fixes_[1].path_m >= options_.map_moved_baseline_m) fixes_.pop_front();
+    if (options_.map_moved_baseline_m > 0.0) fixes_.push_back({path_m_, odom.odom_from_body, s.fix});
   }
   // The window holds the last `window_size` fixes plus the current state; invalid frames in
   // between are not kept (their motion is in the odometry factor of the next state).
