@@ -23,6 +23,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
+#include "client_sdk/calibration/self_calibration.h"
 #include "client_sdk/localization/localizer.h"
 #include "client_sdk/mapping/global_map.h"
 #include "client_sdk/odometry/odometry.h"
@@ -65,17 +66,46 @@ absl::StatusOr<SE2> NearestGroundTruth(const Dataset& ds, int64_t t) {
   return best->Planar();
 }
 
-// `mapping`: also each frame's observed cells, which only the map's keyframes use.
-absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segmenter, int max_frames,
-                                 bool mapping) {
-  auto ds = Dataset::Open(dir);
-  if (!ds.ok()) return ds.status();
+absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& ds, const Rig& rig, const std::string& segmenter) {
   SegmenterOptions so;
   so.name = segmenter;
-  so.dataset_dir = ds->dir();
+  so.dataset_dir = ds.dir();
   auto seg = CreateSegmenter(so);
   if (!seg.ok()) return seg.status();
-  auto fe = FrontEnd::Create(ds->rig(), FrontEndOptions{}, std::move(*seg));
+  return FrontEnd::Create(rig, FrontEndOptions{}, std::move(*seg));
+}
+
+// The rig a vehicle drives with: the written one, or (`self_calibrate`) the written one
+// refined from the drive's own first frames, as `lessmap localize` and the fleet's vehicles do
+// (client_sdk/calibration/self_calibration.h).
+absl::StatusOr<Rig> DriveRig(const Dataset& ds, const std::string& segmenter, bool self_calibrate) {
+  if (!self_calibrate) return ds.rig();
+  auto fe = MakeFrontEnd(ds, ds.rig(), segmenter);
+  if (!fe.ok()) return fe.status();
+  auto r = SelfCalibrateDrive(ds.rig(), *fe, ds.frame_timestamps(), ds.imu(), ds.wheel(),
+                              [&ds](size_t i) -> absl::StatusOr<std::vector<cv::Mat>> {
+                                std::vector<cv::Mat> images;
+                                for (size_t c = 0; c < ds.rig().cameras.size(); ++c) {
+                                  auto img = ds.LoadImage(i, c);
+                                  if (!img.ok()) return img.status();
+                                  images.push_back(std::move(*img));
+                                }
+                                return images;
+                              });
+  if (!r.ok()) return r.status();
+  std::fprintf(stderr, "self-calibration %s: %s: %s\n", ds.dir().c_str(), CalibrationQualityName(r->quality),
+               r->message.c_str());
+  return r->rig;
+}
+
+// `mapping`: also each frame's observed cells, which only the map's keyframes use.
+absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segmenter, int max_frames,
+                                 bool mapping, bool self_calibrate) {
+  auto ds = Dataset::Open(dir);
+  if (!ds.ok()) return ds.status();
+  auto rig = DriveRig(*ds, segmenter, self_calibrate);
+  if (!rig.ok()) return rig.status();
+  auto fe = MakeFrontEnd(*ds, *rig, segmenter);
   if (!fe.ok()) return fe.status();
   Pass pass{dir, std::move(*ds), {}, {}, {}, {}};
   const size_t n = max_frames > 0 ? std::min<size_t>(max_frames, pass.ds.num_frames()) : pass.ds.num_frames();
@@ -136,9 +166,14 @@ int Main(int argc, char** argv) {
   app.add_option("--hint-offset", hint_text, "hint = first ground-truth pose + DX m,DY m,DYAW deg")
       ->capture_default_str();
   app.add_option("--max-frames", max_frames, "only the first N frames of each pass (0 = all)");
+  bool self_calibrate = true;
+  app.add_flag("--self-calibrate,!--no-self-calibrate", self_calibrate,
+               "each pass refines its camera rotations from its own first frames, as a vehicle does "
+               "(default on; off: the written rig)");
   std::string errors_csv;
   app.add_option("--errors-csv", errors_csv,
-                 "write per-frame t_ns,status,ours_err_m,grid_err_m (error vs ground truth) to this file");
+                 "write per-frame errors vs ground truth to this file: t_ns, status, the position error of ours and "
+                 "the grid, then each one's error along and across the true body and in yaw");
   CLI11_PARSE(app, argc, argv);
   double off[3];
   if (std::sscanf(hint_text.c_str(), "%lf,%lf,%lf", &off[0], &off[1], &off[2]) != 3) {
@@ -147,14 +182,14 @@ int Main(int argc, char** argv) {
   }
   const bool same_pass = loc_dir.empty() || loc_dir == map_dir;
 
-  auto map_pass = RunFrontEnd(map_dir, segmenter, max_frames, true);
+  auto map_pass = RunFrontEnd(map_dir, segmenter, max_frames, true, self_calibrate);
   if (!map_pass.ok()) {
     std::fprintf(stderr, "localization_bench: %s\n", std::string(map_pass.status().message()).c_str());
     return 1;
   }
   absl::StatusOr<Pass> other = absl::UnknownError("");
   if (!same_pass) {
-    other = RunFrontEnd(loc_dir, segmenter, max_frames, false);
+    other = RunFrontEnd(loc_dir, segmenter, max_frames, false, self_calibrate);
     if (!other.ok()) {
       std::fprintf(stderr, "localization_bench: %s\n", std::string(other.status().message()).c_str());
       return 1;
@@ -197,7 +232,11 @@ int Main(int argc, char** argv) {
   // Start-up: frames (and metres driven) before each method reports its first pose.
   int ours_startup_frames = -1, grid_startup_frames = -1;
   std::FILE* csv = errors_csv.empty() ? nullptr : std::fopen(errors_csv.c_str(), "w");
-  if (csv) std::fprintf(csv, "t_ns,status,ours_err_m,grid_err_m\n");
+  if (csv)
+    std::fprintf(csv, "t_ns,status,ours_err_m,grid_err_m,ours_along_m,ours_across_m,ours_yaw_rad,grid_along_m,"
+                      "grid_across_m,grid_yaw_rad\n");
+  // The error of `est` in the true body frame: along and across the vehicle, and in yaw.
+  auto body_error = [](const SE2& truth, const SE2& est) { return truth.inverse() * est; };
   const auto& imu = loc.ds.imu();
   const auto& wheel = loc.ds.wheel();
   size_t imu_i = 0, wheel_i = 0;
@@ -221,11 +260,14 @@ int Main(int argc, char** argv) {
       std::fprintf(stderr, "localization_bench: %s\n", std::string(r.status().message()).c_str());
       return 1;
     }
-    if (csv)
-      std::fprintf(csv, "%lld,%s,%.4f,%.4f\n", static_cast<long long>(f.timestamp_ns),
-                   LocalizationStatusName(r->status),
-                   (r->world_from_body.translation() - loc.gt[i].translation()).norm(),
-                   g.initialized ? (g.world_from_body.translation() - loc.gt[i].translation()).norm() : -1.0);
+    if (csv) {
+      const SE2 eo = body_error(loc.gt[i], r->world_from_body);
+      const SE2 eg = g.initialized ? body_error(loc.gt[i], g.world_from_body) : SE2();
+      std::fprintf(csv, "%lld,%s,%.4f,%.4f,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f\n", static_cast<long long>(f.timestamp_ns),
+                   LocalizationStatusName(r->status), eo.translation().norm(),
+                   g.initialized ? eg.translation().norm() : -1.0, eo.translation().x(), eo.translation().y(),
+                   eo.yaw(), eg.translation().x(), eg.translation().y(), eg.yaw());
+    }
     if (r->status != LocalizationStatus::kInitializing && ours_startup_frames < 0)
       ours_startup_frames = static_cast<int>(i);
     if (g.initialized && grid_startup_frames < 0) grid_startup_frames = static_cast<int>(i);
@@ -258,8 +300,10 @@ int Main(int argc, char** argv) {
               map_dir.c_str(), map_pass->frames.size(), map_pass->ds.meta().preset.c_str(), loc.dir.c_str(),
               loc.frames.size(),
               same_pass ? "  [SAME pass as the map: optimistic, no second drive]" : "");
-  std::printf("hint: first ground-truth pose + (%.2f m, %.2f m, %.1f deg); front end %s, median %.1f ms/frame\n",
-              off[0], off[1], off[2], segmenter.c_str(), Median(loc.frontend_ms));
+  std::printf("hint: first ground-truth pose + (%.2f m, %.2f m, %.1f deg); front end %s, %s rig, median %.1f "
+              "ms/frame\n",
+              off[0], off[1], off[2], segmenter.c_str(), self_calibrate ? "self-calibrated" : "written",
+              Median(loc.frontend_ms));
   std::printf("maps from ground-truth poses: ours %zu lines, %zu tile bytes (%.0f ms); grid %zu marking cells of "
               "%.0f cm, %zu dense bytes (%.0f ms)\n",
               lines.size(), tile_bytes, Ms(m0, m1), grid.marking_cells().size(), 100 * grid.options().cell_m,
