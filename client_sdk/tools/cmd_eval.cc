@@ -89,8 +89,9 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   std::printf("  %-44s %10s\n", "metric", "value");
   std::printf("  %-44s %9.2f%%\n", "precision (line length within 3 cm, normal ok)", 100 * s.precision());
   std::printf("  %-44s %9.2f%%\n", "recall (visible edge length within 6 m)", 100 * s.recall());
-  std::printf("  %-44s %9.2f%%\n", "artificial (line length off any true edge)", 100 * s.artificial_fraction());
-  std::printf("  %-44s %9.2f%%\n", "false lines (over 10 cm from any true edge)", 100 * s.false_fraction());
+  std::printf("  %-44s %9.2f%%\n", "off edge (line length over 3 cm off any edge)", 100 * s.off_edge_fraction());
+  std::printf("  %-44s %9.2f%%\n", "  of it artificial edges (view/occluder cut)", 100 * s.artificial_edge_fraction());
+  std::printf("  %-44s %9.2f%%\n", "  of it false lines (over 10 cm from any edge)", 100 * s.false_fraction());
   std::printf("  %-44s %5.1f %5.1f %5.1f\n", "recall by range 0-2, 2-4, 4-6 m [%]", 100 * s.band_recall(0),
               100 * s.band_recall(1), 100 * s.band_recall(2));
   std::string by_camera;
@@ -109,7 +110,8 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
     nlohmann::json j = {{"dataset", ds->dir()}, {"preset", ds->meta().preset},
                         {"segmenter", a.fe.segmenter}, {"frames", s.frames},
                         {"precision", s.precision()}, {"recall", s.recall()},
-                        {"artificial_fraction", s.artificial_fraction()},
+                        {"off_edge_fraction", s.off_edge_fraction()},
+                        {"artificial_edge_fraction", s.artificial_edge_fraction()},
                         {"false_fraction", s.false_fraction()},
                         {"recall_by_range", {s.band_recall(0), s.band_recall(1), s.band_recall(2)}},
                         {"lines_per_frame", lines / n}, {"points_per_frame", points / n},

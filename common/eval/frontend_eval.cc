@@ -24,7 +24,8 @@ void FrontEndScore::Add(const FrontEndScore& o) {
   frames += o.frames;
   extracted_m += o.extracted_m;
   correct_m += o.correct_m;
-  artificial_m += o.artificial_m;
+  off_edge_m += o.off_edge_m;
+  artificial_edge_m += o.artificial_edge_m;
   false_m += o.false_m;
   visible_m += o.visible_m;
   recovered_m += o.recovered_m;
@@ -87,11 +88,22 @@ bool FrontEndEvaluator::Visible(const Eigen::Vector2d& p_w, const SE2& world_fro
   return false;
 }
 
+bool FrontEndEvaluator::NearViewBoundary(const Eigen::Vector2d& p_w, const SE2& world_from_body) const {
+  if (!Visible(p_w, world_from_body)) return true;
+  constexpr int kDirections = 8;
+  for (const double r : {0.5 * o_.artificial_boundary_radius_m, o_.artificial_boundary_radius_m})
+    for (int k = 0; k < kDirections; ++k) {
+      const double a = 2.0 * M_PI * k / kDirections;
+      if (!Visible(p_w + r * Eigen::Vector2d(std::cos(a), std::sin(a)), world_from_body)) return true;
+    }
+  return false;
+}
+
 FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const SE2& world_from_body) {
   FrontEndScore s;
   s.frames = 1;
   const double cos_normal = std::cos(o_.max_normal_angle_rad);
-  // Precision and artificial length: sample each extracted line in W.
+  // Precision, off-edge and artificial-edge length: sample each extracted line in W.
   std::vector<MarkingEdge> lines_w;
   for (const LineFeature& l : features.lines) {
     MarkingEdge e;
@@ -119,7 +131,10 @@ FrontEndScore FrontEndEvaluator::AddFrame(const FrameFeatures& features, const S
         s.extracted_camera_m[cam] += len / n;
         if (correct) s.correct_camera_m[cam] += len / n;
       }
-      if (!near) s.artificial_m += len / n;
+      if (!near) {
+        s.off_edge_m += len / n;
+        if (NearViewBoundary(q, world_from_body)) s.artificial_edge_m += len / n;
+      }
       if (!close) s.false_m += len / n;
     }
   }

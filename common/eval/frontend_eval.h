@@ -4,10 +4,16 @@
 //   recall     fraction of visible true edge length within `recall_radius_m` of the body
 //              origin that lies within `recall_tolerance_m` of an extracted line with an
 //              agreeing normal;
-//   artificial fraction of extracted line length not within `precision_tolerance_m` of any
-//              true edge (field-of-view cuts, occluder outlines, false paint, and lines a few
-//              centimetres off a true edge); the part farther than `false_line_distance_m`
-//              from every true edge is reported on its own (lines that are no marking edge).
+//   off edge   fraction of extracted line length not within `precision_tolerance_m` of any
+//              true edge: lines a few centimetres off a true edge (calibration, attitude),
+//              false paint (stains, glare, shadows) and artificial edges. Two parts of it are
+//              reported on their own:
+//   artificial edges: the off-edge length with a ground point that is not visible (see below:
+//              beyond every camera's field of view, occluded, under the vehicle) within
+//              `artificial_boundary_radius_m`, i.e. on a field-of-view cut or an occluder's
+//              outline (issue 3's "lines from artificial edges");
+//   false      the off-edge length farther than `false_line_distance_m` from every true edge
+//              (lines that are no marking edge at all).
 // Recall is also reported per range band (0-2, 2-4, 4-6 m from the body origin), precision per
 // camera (the owner of the line sample's bird's-eye cell).
 // "Visible": the ground point is seen by some camera with confidence >= the stitcher's
@@ -35,6 +41,11 @@ struct FrontEndEvalOptions {
   double max_normal_angle_rad = 0.5236;  // 30 deg
   double sample_step_m = 0.02;
   double false_line_distance_m = 0.10;
+  // An off-edge line sample with a non-visible ground point this close lies on a view or
+  // occluder boundary. 10 cm: the cut the front end traces lies within a few centimetres of
+  // the true boundary (segmentation, projection), and a wider radius only counts more as
+  // artificial.
+  double artificial_boundary_radius_m = 0.10;
   // Visible = some camera's confidence at least this; < 0: the stitcher's min_confidence.
   double min_visible_confidence = -1.0;
 };
@@ -43,8 +54,9 @@ struct FrontEndScore {
   int frames = 0;
   double extracted_m = 0.0;   // total extracted line length
   double correct_m = 0.0;     // near a true edge, normal on the correct side
-  double artificial_m = 0.0;  // not near any true edge
-  double false_m = 0.0;       // farther than false_line_distance_m from every true edge
+  double off_edge_m = 0.0;         // not near any true edge
+  double artificial_edge_m = 0.0;  // off edge, on a view or occluder boundary
+  double false_m = 0.0;            // farther than false_line_distance_m from every true edge
   double visible_m = 0.0;     // visible true edge length within the radius
   double recovered_m = 0.0;
   static constexpr int kRangeBands = 3;  // recall radius split in equal bands
@@ -53,7 +65,8 @@ struct FrontEndScore {
 
   double precision() const { return extracted_m > 0 ? correct_m / extracted_m : 0.0; }
   double recall() const { return visible_m > 0 ? recovered_m / visible_m : 0.0; }
-  double artificial_fraction() const { return extracted_m > 0 ? artificial_m / extracted_m : 0.0; }
+  double off_edge_fraction() const { return extracted_m > 0 ? off_edge_m / extracted_m : 0.0; }
+  double artificial_edge_fraction() const { return extracted_m > 0 ? artificial_edge_m / extracted_m : 0.0; }
   double false_fraction() const { return extracted_m > 0 ? false_m / extracted_m : 0.0; }
   // Extracted and correct length by the camera that owns the line sample's cell.
   static constexpr int kMaxCameras = 8;
@@ -84,6 +97,9 @@ class FrontEndEvaluator {
 
  private:
   bool OccludedFrom(const Eigen::Vector3d& camera_w, const Eigen::Vector2d& p_w) const;
+  // Some ground point within `artificial_boundary_radius_m` of `p_w` (on two rings of eight
+  // points and the point itself) is not visible.
+  bool NearViewBoundary(const Eigen::Vector2d& p_w, const SE2& world_from_body) const;
 
   const GroundTruth& gt_;
   const BevStitcher& stitcher_;
