@@ -55,7 +55,7 @@ absl::Status RunEvalFrontEnd(const EvalFrontEndArgs& a) {
   double att_err2[2] = {0, 0};
   int att_n = 0;
   for (size_t i = 0; i < ds->num_frames(); i += static_cast<size_t>(a.every)) {
-    auto images = LoadFrameImages(*ds, i);
+    auto images = ds->LoadImages(i);
     if (!images.ok()) return images.status();
     const int64_t t = ds->frame_timestamps()[i];
     auto pose = GroundTruthPose(*ds, t);

@@ -50,7 +50,7 @@ absl::Status RunExtract(const ExtractArgs& a) {
                                               ds->num_frames(), " frames"));
   auto fe = MakeFrontEnd(*ds, a.fe);
   if (!fe.ok()) return fe.status();
-  auto images = LoadFrameImages(*ds, a.frame);
+  auto images = ds->LoadImages(a.frame);
   if (!images.ok()) return images.status();
   const int64_t t = ds->frame_timestamps()[a.frame];
   SensorCursor sensors(*ds);

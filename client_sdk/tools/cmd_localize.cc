@@ -65,7 +65,7 @@ absl::Status RunGtMap(const GtMapArgs& a) {
     const int64_t t = ds->frame_timestamps()[i];
     auto gt = GroundTruthPose(*ds, t);
     if (!gt.ok()) return gt.status();
-    auto images = LoadFrameImages(*ds, i);
+    auto images = ds->LoadImages(i);
     if (!images.ok()) return images.status();
     fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
     auto features = fe->Process(*images, t);
@@ -184,7 +184,7 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
     const int64_t t = ds->frame_timestamps()[i];
     sensors.FeedUntil(t, localizer);
     fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
-    auto images = LoadFrameImages(*ds, i);
+    auto images = ds->LoadImages(i);
     if (!images.ok()) return images.status();
     const auto t0 = std::chrono::steady_clock::now();
     auto features = fe->Process(*images, t);

@@ -162,7 +162,7 @@ absl::Status RunMap(const MapArgs& a) {
     const CachedFrame* frame = from_cache ? &cached[i] : &computed;
     const FrameFeatures* features = &frame->features;
     if (!from_cache) {
-      auto images = LoadFrameImages(*ds, i);
+      auto images = ds->LoadImages(i);
       if (!images.ok()) return images.status();
       fe_sensors.FeedUntil(t, *fe);  // the front end's body attitude
       auto processed = fe->Process(*images, t);

@@ -74,7 +74,7 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
   options.height_prior_sigma_m = flags.calib_height_sigma_m;
   auto result = SelfCalibrateDrive(
       dataset.rig(), *fe, dataset.frame_timestamps(), dataset.imu(), dataset.wheel(),
-      [&dataset](size_t i) { return LoadFrameImages(dataset, i); }, options,
+      [&dataset](size_t i) { return dataset.LoadImages(i); }, options,
       [](size_t done, size_t total) {
         if (done % 20 == 0) std::cerr << "\rself-calibration: frame " << done << "/" << total << std::flush;
       });
@@ -96,16 +96,6 @@ absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlag
   if (!calib.ok()) return calib.status();
   std::cerr << CalibrationSummary(*calib) << "\n";
   return MakeFrontEndForRig(dataset, calib->rig, flags);
-}
-
-absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, size_t frame) {
-  std::vector<cv::Mat> images;
-  for (size_t c = 0; c < dataset.rig().cameras.size(); ++c) {
-    auto img = dataset.LoadImage(frame, c);
-    if (!img.ok()) return img.status();
-    images.push_back(std::move(*img));
-  }
-  return images;
 }
 
 absl::StatusOr<StampedPose> GroundTruthPose(const Dataset& dataset, int64_t t) {

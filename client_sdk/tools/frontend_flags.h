@@ -58,9 +58,6 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
 // One line: quality, consistency before/after, per-camera correction.
 std::string CalibrationSummary(const ExtrinsicRefinementResult& r);
 
-// Loads the four images of frame `frame`.
-absl::StatusOr<std::vector<cv::Mat>> LoadFrameImages(const Dataset& dataset, size_t frame);
-
 // Ground-truth world_from_body at `timestamp_ns` (nearest recorded pose within 5 ms).
 absl::StatusOr<StampedPose> GroundTruthPose(const Dataset& dataset, int64_t timestamp_ns);
 

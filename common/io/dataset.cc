@@ -270,6 +270,16 @@ absl::StatusOr<cv::Mat> Dataset::LoadImage(size_t frame, size_t cam) const {
   return img;
 }
 
+absl::StatusOr<std::vector<cv::Mat>> Dataset::LoadImages(size_t frame) const {
+  std::vector<cv::Mat> images;
+  for (size_t c = 0; c < rig_.cameras.size(); ++c) {
+    auto img = LoadImage(frame, c);
+    if (!img.ok()) return img.status();
+    images.push_back(std::move(*img));
+  }
+  return images;
+}
+
 absl::StatusOr<cv::Mat> Dataset::LoadLabel(size_t frame, size_t cam) const {
   if (frame >= frames_.size() || cam >= rig_.cameras.size())
     return absl::OutOfRangeError(absl::StrCat("no frame ", frame, " of camera ", cam));

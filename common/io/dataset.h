@@ -88,6 +88,8 @@ class Dataset {
 
   // BGR image of camera `cam` at frame index `frame`.
   absl::StatusOr<cv::Mat> LoadImage(size_t frame, size_t cam) const;
+  // BGR images of every camera at frame `frame`, in the rig's camera order.
+  absl::StatusOr<std::vector<cv::Mat>> LoadImages(size_t frame) const;
   // Label mask (values of lessmap::Label) of camera `cam` at frame `frame`.
   absl::StatusOr<cv::Mat> LoadLabel(size_t frame, size_t cam) const;
 

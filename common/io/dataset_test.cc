@@ -91,6 +91,12 @@ TEST(DatasetBadInput, CompleteDataSetOpensAndLoads) {
   EXPECT_TRUE(ds->LoadLabel(0, 0).ok());
   EXPECT_EQ(ds->LoadImage(kFrames, 0).status().code(), absl::StatusCode::kOutOfRange);
   EXPECT_EQ(ds->LoadImage(0, 4).status().code(), absl::StatusCode::kOutOfRange);
+  // Every camera of one frame, in the rig's order.
+  auto frame = ds->LoadImages(1);
+  ASSERT_TRUE(frame.ok()) << frame.status();
+  ASSERT_EQ(frame->size(), 4u);
+  EXPECT_EQ(cv::norm((*frame)[2], *img, cv::NORM_INF), 0.0);
+  EXPECT_EQ(ds->LoadImages(kFrames).status().code(), absl::StatusCode::kOutOfRange);
 }
 
 TEST(DatasetBadInput, MissingDirectory) {
@@ -166,6 +172,8 @@ TEST(DatasetBadInput, MismatchedCameraTimestamps) {
   ASSERT_TRUE(ds.ok()) << ds.status();
   ExpectError(ds->LoadImage(1, 1).status(), absl::StatusCode::kDataLoss, "unreadable image");
   EXPECT_TRUE(ds->LoadImage(1, 0).ok());
+  // The frame's images as one: the missing camera's error, not three images.
+  ExpectError(ds->LoadImages(1).status(), absl::StatusCode::kDataLoss, "unreadable image");
 
   // meta.yaml and cam0 disagree on the frame count.
   const std::string dir3 = WriteSmallDataset("count");

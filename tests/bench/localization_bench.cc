@@ -83,15 +83,7 @@ absl::StatusOr<Rig> DriveRig(const Dataset& ds, const std::string& segmenter, bo
   auto fe = MakeFrontEnd(ds, ds.rig(), segmenter);
   if (!fe.ok()) return fe.status();
   auto r = SelfCalibrateDrive(ds.rig(), *fe, ds.frame_timestamps(), ds.imu(), ds.wheel(),
-                              [&ds](size_t i) -> absl::StatusOr<std::vector<cv::Mat>> {
-                                std::vector<cv::Mat> images;
-                                for (size_t c = 0; c < ds.rig().cameras.size(); ++c) {
-                                  auto img = ds.LoadImage(i, c);
-                                  if (!img.ok()) return img.status();
-                                  images.push_back(std::move(*img));
-                                }
-                                return images;
-                              });
+                              [&ds](size_t i) { return ds.LoadImages(i); });
   if (!r.ok()) return r.status();
   std::fprintf(stderr, "self-calibration %s: %s: %s\n", ds.dir().c_str(), CalibrationQualityName(r->quality),
                r->message.c_str());
@@ -114,16 +106,12 @@ absl::StatusOr<Pass> RunFrontEnd(const std::string& dir, const std::string& segm
     const int64_t t = pass.ds.frame_timestamps()[i];
     auto gt = NearestGroundTruth(pass.ds, t);
     if (!gt.ok()) return gt.status();
-    std::vector<cv::Mat> images;
-    for (size_t c = 0; c < pass.ds.rig().cameras.size(); ++c) {
-      auto img = pass.ds.LoadImage(i, c);
-      if (!img.ok()) return img.status();
-      images.push_back(std::move(*img));
-    }
+    auto images = pass.ds.LoadImages(i);
+    if (!images.ok()) return images.status();
     // The front end's body attitude from the IMU and wheels up to the frame.
     sensors.FeedUntil(t, *fe);
     const auto t0 = Clock::now();
-    auto f = fe->Process(images, t);
+    auto f = fe->Process(*images, t);
     if (!f.ok()) return f.status();
     pass.frontend_ms.push_back(Ms(t0, Clock::now()));
     pass.frames.push_back(std::move(*f));
