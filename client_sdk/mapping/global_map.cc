@@ -5,7 +5,9 @@ namespace lessmap {
 std::vector<MapLine> AssembleGlobalMap(const std::vector<PlacedKeyframe>& keyframes,
                                        const GlobalMapOptions& options) {
   // The same batch logic as local mapping, in W: each keyframe batch is one weighted vote.
-  KeyframeBatcher global(options.association);
+  BatchOptions batch;
+  batch.best_members = options.best_members;
+  KeyframeBatcher global(options.association, batch);
   for (const PlacedKeyframe& kf : keyframes) {
     if (kf.batches == nullptr) continue;
     for (const LineBatch& b : *kf.batches) {

@@ -25,6 +25,13 @@ struct GlobalMapOptions {
   double min_log_odds = 3.0;
   int min_observations = 3;
   double min_line_length_m = 0.15;
+  // A map line's geometry averages this many of its keyframe batches, the best-observed (by
+  // log-odds). Keyframes see a line from different places and ranges, so the rig's errors
+  // (which grow with range) differ between them and average out. 20 rather than the keyframe
+  // level's 5: localized against maps from ground-truth poses, RMSE 0.71-2.40 cm instead of
+  // 0.73-2.63 cm, 32-62 % below the grid baseline instead of 13-55 % (four presets, two
+  // routes; tests/bench/RESULTS.md, session 18).
+  int best_members = 20;
 };
 
 // One keyframe's batches and its pose in W. `batches` is not owned.

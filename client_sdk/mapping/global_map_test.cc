@@ -66,5 +66,26 @@ TEST(AssembleGlobalMapTest, FiltersByLogOddsAndObservations) {
   EXPECT_NEAR(out[0].normal.x(), -1.0, 1e-6);
 }
 
+// One edge seen by ten keyframes: the five best-observed put it 2 cm to one side (a camera's
+// range error where they saw it), five nearly as good 2 cm to the other. The map line averages
+// `best_members` of them: all ten by default, only the five best when told so.
+TEST(AssembleGlobalMapTest, LineAveragesItsBestObservedKeyframes) {
+  std::vector<std::vector<LineBatch>> keyframes;
+  for (int k = 0; k < 10; ++k) {
+    const double y = k < 5 ? 0.02 : -0.02;
+    keyframes.push_back({LineBatch{Line({0, y}, {2, y}, {0, 1}, 0.9f), k < 5 ? 5.0 : 4.9, 5}});
+  }
+  std::vector<PlacedKeyframe> placed;
+  for (const auto& b : keyframes) placed.push_back({SE2(), &b});
+  GlobalMapOptions options;
+  const std::vector<MapLine> all = AssembleGlobalMap(placed, options);
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_NEAR(0.5 * (all[0].p0.y() + all[0].p1.y()), 0.0, 0.002);
+  options.best_members = 5;
+  const std::vector<MapLine> best = AssembleGlobalMap(placed, options);
+  ASSERT_EQ(best.size(), 1u);
+  EXPECT_NEAR(0.5 * (best[0].p0.y() + best[0].p1.y()), 0.02, 0.001);
+}
+
 }  // namespace
 }  // namespace lessmap
