@@ -1,12 +1,14 @@
 #include "client_sdk/mapping/global_map.h"
 
+#include <algorithm>
+
 namespace lessmap {
 
 std::vector<MapLine> AssembleGlobalMap(const std::vector<PlacedKeyframe>& keyframes,
                                        const GlobalMapOptions& options) {
   // The same batch logic as local mapping, in W: each keyframe batch is one weighted vote.
   BatchOptions batch;
-  batch.best_members = options.best_members;
+  batch.best_members = std::max(1, options.best_members);  // a batch keeps at least its first member
   KeyframeBatcher global(options.association, batch);
   for (const PlacedKeyframe& kf : keyframes) {
     if (kf.batches == nullptr) continue;

@@ -85,6 +85,11 @@ TEST(AssembleGlobalMapTest, LineAveragesItsBestObservedKeyframes) {
   const std::vector<MapLine> best = AssembleGlobalMap(placed, options);
   ASSERT_EQ(best.size(), 1u);
   EXPECT_NEAR(0.5 * (best[0].p0.y() + best[0].p1.y()), 0.02, 0.001);
+  // Fewer than one member is read as one: the best-observed batch alone.
+  options.best_members = 0;
+  const std::vector<MapLine> one = AssembleGlobalMap(placed, options);
+  ASSERT_EQ(one.size(), 1u);
+  EXPECT_NEAR(0.5 * (one[0].p0.y() + one[0].p1.y()), 0.02, 0.001);
 }
 
 }  // namespace
