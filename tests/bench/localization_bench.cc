@@ -249,12 +249,17 @@ int Main(int argc, char** argv) {
       return 1;
     }
     if (csv) {
+      // Before the grid has a pose its error is -1 and its signed errors are left empty.
       const SE2 eo = body_error(loc.gt[i], r->world_from_body);
       const SE2 eg = g.initialized ? body_error(loc.gt[i], g.world_from_body) : SE2();
-      std::fprintf(csv, "%lld,%s,%.4f,%.4f,%.4f,%.4f,%.5f,%.4f,%.4f,%.5f\n", static_cast<long long>(f.timestamp_ns),
+      std::fprintf(csv, "%lld,%s,%.4f,%.4f,%.4f,%.4f,%.5f", static_cast<long long>(f.timestamp_ns),
                    LocalizationStatusName(r->status), eo.translation().norm(),
                    g.initialized ? eg.translation().norm() : -1.0, eo.translation().x(), eo.translation().y(),
-                   eo.yaw(), eg.translation().x(), eg.translation().y(), eg.yaw());
+                   eo.yaw());
+      if (g.initialized)
+        std::fprintf(csv, ",%.4f,%.4f,%.5f\n", eg.translation().x(), eg.translation().y(), eg.yaw());
+      else
+        std::fprintf(csv, ",,,\n");
     }
     if (r->status != LocalizationStatus::kInitializing && ours_startup_frames < 0)
       ours_startup_frames = static_cast<int>(i);
