@@ -105,6 +105,7 @@ class MapBuilder {
 
   void AddImu(const ImuSample& s) { odometry_.AddImu(s); }
   void AddWheel(const WheelSample& s) { odometry_.AddWheel(s); }
+  const Odometry& odometry() const { return odometry_; }
   // One frame's features (body frame), after the IMU and wheel samples up to its time, and
   // optionally the body-frame cells it saw (ObservedCells), for the keyframes' masks.
   void AddFrame(const FrameFeatures& frame, const std::vector<ObservedCell>& observed_cells = {});

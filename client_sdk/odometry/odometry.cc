@@ -5,7 +5,7 @@
 
 namespace lessmap {
 
-Odometry::Odometry(OdometryOptions options) : options_(options) {
+Odometry::Odometry(OdometryOptions options) : options_(options), wheel_scale_(options.wheel_scale) {
   bias_var_ = options_.gyro_bias_sigma_radps * options_.gyro_bias_sigma_radps;
 }
 
@@ -18,7 +18,28 @@ void Odometry::AddWheel(const WheelSample& s) {
 }
 
 PreintegratedMotion Odometry::Preintegrated(int64_t start_ns, int64_t end_ns) const {
-  return Preintegrate(imu_, wheel_, start_ns, end_ns, bias_, options_.noise);
+  return Preintegrate(imu_, wheel_, start_ns, end_ns, bias_, options_.noise,
+                      wheel_scale_.rear_scale());
+}
+
+void Odometry::FeedWheelScale() {
+  if (imu_.empty()) return;
+  auto w = std::upper_bound(wheel_.begin(), wheel_.end(), wheel_scale_fed_ns_,
+                            [](int64_t t, const WheelSample& s) { return t < s.timestamp_ns; });
+  auto g = imu_.begin();
+  for (; w != wheel_.end() && w->timestamp_ns <= imu_.back().timestamp_ns; ++w) {
+    // The yaw rate at the wheel sample's time, linear between the IMU samples around it.
+    g = std::lower_bound(g, imu_.end(), w->timestamp_ns,
+                         [](const ImuSample& s, int64_t t) { return s.timestamp_ns < t; });
+    if (g == imu_.begin()) continue;  // before the first IMU sample
+    const ImuSample& b = *g;
+    const ImuSample& a = *(g - 1);
+    const double span = static_cast<double>(b.timestamp_ns - a.timestamp_ns);
+    const double f = span > 0 ? static_cast<double>(w->timestamp_ns - a.timestamp_ns) / span : 1.0;
+    const double rate = (1.0 - f) * a.gyro_radps.z() + f * b.gyro_radps.z();
+    wheel_scale_.Add(*w, rate);
+    wheel_scale_fed_ns_ = w->timestamp_ns;
+  }
 }
 
 void Odometry::DropOldSamples(int64_t before_ns) {
@@ -55,6 +76,7 @@ OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
     out.gyro_bias_radps = bias_;
     return out;
   }
+  FeedWheelScale();
   // Predict with wheels and gyro.
   const PreintegratedMotion pre = Preintegrated(last_ns_, frame.timestamp_ns);
   const SE2 predicted = last_pose_ * pre.delta;
@@ -127,6 +149,7 @@ OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
     bias_var_ *= (1.0 - k);
   }
   out.gyro_bias_radps = bias_;
+  out.wheel_scale = wheel_scale_.rear_scale();
 
   out.reference_covariance = rel_cov;
   out.odom_from_body = pose;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "client_sdk/odometry/wheel_gyro_preintegration.h"
+#include "client_sdk/odometry/wheel_scale.h"
 #include "common/geometry/features.h"
 #include "common/geometry/se2.h"
 #include "common/registration/point_to_line.h"
@@ -39,6 +40,9 @@ struct OdometryOptions {
   // translation.
   bool yaw_from_gyro = true;
   bool bias_from_registration = false;  // learn the gyro bias from registered yaw while moving
+  // The rear axle's scale from the gyro in turns (WheelScaleEstimator); the wheel speeds are
+  // divided by it.
+  WheelScaleOptions wheel_scale;
 };
 
 struct OdometryResult {
@@ -52,6 +56,7 @@ struct OdometryResult {
   double inlier_ratio = 0.0;
   int iterations = 0;
   double gyro_bias_radps = 0.0;
+  double wheel_scale = 1.0;                   // the rear axle's scale applied to the wheels
   bool new_reference = false;                 // this frame became the reference keyframe
 };
 
@@ -72,6 +77,7 @@ class Odometry {
   void RetainSamplesFrom(int64_t t_ns) { retain_from_ns_ = t_ns; }
   double gyro_bias() const { return bias_; }
   double gyro_bias_variance() const { return bias_var_; }
+  const WheelScaleEstimator& wheel_scale() const { return wheel_scale_; }
   // A measurement of the gyro bias from outside the odometry (the localizer's map fixes): over
   // an interval the odometry's yaw turned `z_radps` per second more than the true one while it
   // applied the bias `bias_used_radps` on average, so the bias is off by z - (bias - used).
@@ -81,6 +87,8 @@ class Odometry {
 
  private:
   void DropOldSamples(int64_t before_ns);
+  // Feeds the wheel samples not yet fed that the IMU samples bracket to the scale estimator.
+  void FeedWheelScale();
 
   OdometryOptions options_;
   std::vector<ImuSample> imu_;
@@ -95,6 +103,8 @@ class Odometry {
   double bias_ = 0.0;
   double bias_var_ = 0.0;
   int64_t retain_from_ns_ = INT64_MAX;
+  WheelScaleEstimator wheel_scale_;
+  int64_t wheel_scale_fed_ns_ = INT64_MIN;
 };
 
 }  // namespace lessmap

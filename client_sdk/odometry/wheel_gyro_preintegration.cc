@@ -23,8 +23,11 @@ double SpeedAt(const std::vector<WheelSample>& wheel, int64_t t, size_t* hint) {
 
 PreintegratedMotion Preintegrate(const std::vector<ImuSample>& imu,
                                  const std::vector<WheelSample>& wheel, int64_t start_ns,
-                                 int64_t end_ns, double bias, const PreintegrationNoise& n) {
+                                 int64_t end_ns, double bias, const PreintegrationNoise& n,
+                                 double wheel_scale) {
   PreintegratedMotion m;
+  const double inv_scale = wheel_scale > 0.0 && std::isfinite(wheel_scale) ? 1.0 / wheel_scale : 1.0;
+  m.wheel_scale_used = 1.0 / inv_scale;
   m.start_ns = start_ns;
   m.end_ns = end_ns;
   m.gyro_bias_used = bias;
@@ -54,7 +57,7 @@ PreintegratedMotion Preintegrate(const std::vector<ImuSample>& imu,
         next = std::max(t + 1, (it + 1)->timestamp_ns);
     }
     const double dt = static_cast<double>(next - t) * 1e-9;
-    const double v = SpeedAt(wheel, t + (next - t) / 2, &whint);
+    const double v = inv_scale * SpeedAt(wheel, t + (next - t) / 2, &whint);
     // Midpoint integration of the unicycle model.
     const double thm = th + 0.5 * omega * dt;
     const double c = std::cos(thm), s = std::sin(thm);

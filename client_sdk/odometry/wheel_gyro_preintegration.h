@@ -31,6 +31,7 @@ struct PreintegratedMotion {
   Eigen::Vector3d d_delta_d_bias = Eigen::Vector3d::Zero();  // d(x, y, yaw) / d(gyro z bias)
   double distance_m = 0.0;
   double gyro_bias_used = 0.0;  // bias subtracted during integration [rad/s]
+  double wheel_scale_used = 1.0;  // the rear axle's scale the wheel speeds were divided by
 
   // The delta re-linearized for another bias estimate (first order).
   SE2 DeltaWithBias(double gyro_bias) const {
@@ -45,10 +46,11 @@ struct PreintegratedMotion {
 };
 
 // Integrates samples (sorted by time, covering [start_ns, end_ns] as far as available; rates
-// of 50-200 Hz) with the given gyro bias. Wheel speed is interpolated to IMU times.
+// of 50-200 Hz) with the given gyro bias; the rear axle's speed is divided by `wheel_scale`
+// (WheelScaleEstimator). Wheel speed is interpolated to IMU times.
 PreintegratedMotion Preintegrate(const std::vector<ImuSample>& imu,
                                  const std::vector<WheelSample>& wheel, int64_t start_ns,
                                  int64_t end_ns, double gyro_bias_radps,
-                                 const PreintegrationNoise& noise = {});
+                                 const PreintegrationNoise& noise = {}, double wheel_scale = 1.0);
 
 }  // namespace lessmap

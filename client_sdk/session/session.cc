@@ -319,7 +319,13 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     impl->server_map = source.get();
     impl->map = std::move(source);
   }
-  impl->localizer = std::make_unique<Localizer>(impl->map.get());
+  // The wheels' scale is learned from the gyro in turns, with this vehicle's axle geometry.
+  WheelScaleOptions wheel_scale;
+  wheel_scale.track_m = impl->rig.track_m;
+  wheel_scale.wheelbase_m = impl->rig.wheelbase_m;
+  LocalizerOptions lo;
+  lo.odometry.wheel_scale = wheel_scale;
+  impl->localizer = std::make_unique<Localizer>(impl->map.get(), lo);
   impl->localizer->SetInitialHint(SE2(o.initial_x, o.initial_y, o.initial_yaw));
 
   if (o.map_update) {
@@ -355,6 +361,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
       if (view.ok() && view->lines.empty()) {
         MapBuilderOptions mb;
         mb.odometry.yaw_from_gyro = !o.first_visit_heading_from_registration;
+        mb.odometry.wheel_scale = wheel_scale;
         // The gyro bias from standstills (MapBuilderOptions' default, as `lessmap map`): the
         // graph's gyro factors then hold the heading where registration drifts.
         impl->first_visit = std::make_unique<MapBuilder>(mb);

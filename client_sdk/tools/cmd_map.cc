@@ -269,6 +269,9 @@ absl::Status RunMap(const MapArgs& a) {
               "rejected by graph %d\n",
               s.frames, s.frames_registered, s.keyframes, s.loop_candidates, s.loops_accepted,
               s.loops_rejected_by_graph);
+  const WheelScaleEstimator& ws = builder.odometry().wheel_scale();
+  std::printf("wheel scale (rear axle): %.5f +- %.5f from %d blocks (%d gated)\n", ws.rear_scale(),
+              std::sqrt(ws.rear_scale_variance()), ws.blocks_used(), ws.blocks_gated());
   std::printf("map: %zu lines in %zu tiles, %zu tile bytes, route %.3f km, %.1f KB/km\n", lines.size(),
               map.tiles.size(), tile_bytes, route_km, route_km > 0 ? tile_bytes / 1024.0 / route_km : 0.0);
   std::printf("wrote %s/{map.lmap,trajectory.tum,trajectory_odometry.tum,map.geojson,map.png,loops.csv}\n",
@@ -307,6 +310,8 @@ void RegisterMapCommand(CLI::App& app) {
                 "Gyro factors over long keyframes integrate their whole interval (odometry retains the samples)");
   cmd->add_flag("--gyro-factor-bias-sigma,!--no-gyro-factor-bias-sigma", args->builder.gyro_factor_bias_sigma,
                 "Gyro factors' sigma includes the gyro bias's uncertainty over the interval");
+  cmd->add_flag("--wheel-scale,!--no-wheel-scale", args->builder.odometry.wheel_scale.enabled,
+                "Learn the wheels' scale from the gyro in turns (WheelScaleEstimator)");
   cmd->add_flag("--gyro-bias-states,!--no-gyro-bias-states", args->builder.gyro_bias_states,
                 "The gyro bias's error as graph states, one per span of one bias estimate (instead of "
                 "--gyro-factor-bias-sigma)");
