@@ -30,6 +30,11 @@ void MapClient::Connect() const {
   // Re-resolution after a failed connection is rate-limited (30 s by default): keep it short
   // so a server that restarts is found again promptly.
   args.SetInt(GRPC_ARG_DNS_MIN_TIME_BETWEEN_RESOLUTIONS_MS, 500);
+  // A fresh channel must not take over the old one's connection, and its reconnect backoff,
+  // from the process-wide subchannel pool: each call to a stopped server then waited out the
+  // backoff (up to 1 s) before failing, and the deterministic fleet's outage round took
+  // minutes.
+  if (options_.fresh_channel_after_unavailable) args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
   args.SetMaxReceiveMessageSize(options_.max_message_bytes);
   args.SetMaxSendMessageSize(options_.max_message_bytes);
   stub_ = v1::MapService::NewStub(
