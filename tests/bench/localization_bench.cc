@@ -158,6 +158,9 @@ int Main(int argc, char** argv) {
   app.add_flag("--self-calibrate,!--no-self-calibrate", self_calibrate,
                "each pass refines its camera rotations from its own first frames, as a vehicle does "
                "(default on; off: the written rig)");
+  bool wheel_scale = true;
+  app.add_flag("--wheel-scale,!--no-wheel-scale", wheel_scale,
+               "both odometries learn the wheels' scale from the gyro in turns (default on)");
   std::string errors_csv;
   app.add_option("--errors-csv", errors_csv,
                  "write per-frame errors vs ground truth to this file: t_ns, status, the position error of ours and "
@@ -210,7 +213,8 @@ int Main(int argc, char** argv) {
   // the baseline gets an identical one fed the same samples).
   const SE2 gt0 = loc.gt.front();
   const SE2 hint(gt0.translation() + Eigen::Vector2d(off[0], off[1]), gt0.yaw() + off[2] * M_PI / 180.0);
-  const LocalizerOptions options;
+  LocalizerOptions options;
+  options.odometry.wheel_scale.enabled = wheel_scale;
   Localizer ours(source.get(), options);
   ours.SetInitialHint(hint);
   Odometry odometry(options.odometry);
