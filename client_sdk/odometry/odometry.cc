@@ -149,7 +149,6 @@ OdometryResult Odometry::ProcessFrame(const FrameFeatures& frame) {
     bias_var_ *= (1.0 - k);
   }
   out.gyro_bias_radps = bias_;
-  out.wheel_scale = wheel_scale_.rear_scale();
 
   out.reference_covariance = rel_cov;
   out.odom_from_body = pose;

@@ -1,6 +1,7 @@
 // Odometry (DESIGN.md section 7, paper III-D): each frame's contour points are registered to
 // the current reference keyframe's features with the normal-assisted point-to-line engine,
-// initialised and constrained by planar preintegration of gyro yaw rate and wheel speed. The
+// initialised and constrained by planar preintegration of gyro yaw rate and wheel speed (the
+// wheels' scale learned from the gyro in turns, WheelScaleEstimator). The
 // prior enters the registration as information, so directions the markings leave
 // unobservable (a corridor of parallel lines) follow the wheels and gyro. The gyro z bias is
 // re-estimated from the registered yaw by a scalar Kalman filter.
@@ -56,7 +57,6 @@ struct OdometryResult {
   double inlier_ratio = 0.0;
   int iterations = 0;
   double gyro_bias_radps = 0.0;
-  double wheel_scale = 1.0;                   // the rear axle's scale applied to the wheels
   bool new_reference = false;                 // this frame became the reference keyframe
 };
 

@@ -5,8 +5,12 @@
 namespace lessmap {
 
 WheelScaleEstimator::WheelScaleEstimator(WheelScaleOptions options) : o_(options) {
+  // Without a plausible geometry and block length it cannot run: it keeps the scale at 1.
+  if (!(o_.track_m > 0.0) || !(o_.wheelbase_m > 0.0) || !(o_.block_s > 0.0) ||
+      !(o_.scale_prior_sigma > 0.0) || !(o_.wheel_noise_sigma_mps > 0.0))
+    o_.enabled = false;
   x_ << 1.0, 0.0, 1.0, 0.0, 0.0;
-  // An axle's mean of two tyres, and their difference; the bias as the odometry knows it.
+  // Each axle's mean of two tyres and their difference, and the gyro's bias.
   const double s2 = o_.scale_prior_sigma * o_.scale_prior_sigma;
   p_ = Mat5::Zero();
   p_.diagonal() << 0.5 * s2, 2.0 * s2, 0.5 * s2, 2.0 * s2,

@@ -41,6 +41,14 @@ struct WheelScaleOptions {
   double min_speed_mps = 0.3;       // slower samples are skipped (encoder quantisation, stops)
   double gate_sigma = 4.0;          // innovation gate
   double block_s = 0.2;             // samples averaged over this long before an update
+
+  // The defaults with a vehicle's axle geometry (Rig::track_m, Rig::wheelbase_m).
+  static WheelScaleOptions ForVehicle(double track_m, double wheelbase_m) {
+    WheelScaleOptions o;
+    o.track_m = track_m;
+    o.wheelbase_m = wheelbase_m;
+    return o;
+  }
 };
 
 class WheelScaleEstimator {

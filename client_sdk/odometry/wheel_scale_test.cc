@@ -88,6 +88,12 @@ TEST(WheelScale, DisabledEstimatorStaysAtOne) {
   o.enabled = false;
   WheelScaleEstimator e(o);
   EXPECT_EQ(Estimate(MakeDrive({0.99, 0.99, 0.99, 0.99}, 6, 6.0, 0.0, 5), &e), 1.0);
+  // A geometry it cannot use (a track of 0, from a bad configuration) disables it too.
+  WheelScaleOptions bad;
+  bad.track_m = 0.0;
+  WheelScaleEstimator b(bad);
+  EXPECT_EQ(Estimate(MakeDrive({0.99, 0.99, 0.99, 0.99}, 6, 6.0, 0.0, 5), &b), 1.0);
+  EXPECT_EQ(b.blocks_used(), 0);
 }
 
 }  // namespace

@@ -170,6 +170,7 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
   LocalizerOptions options;
   options.window_size = a.window;
   options.min_overlap = a.min_overlap;
+  options.odometry.wheel_scale = WheelScaleOptions::ForVehicle(ds->rig().track_m, ds->rig().wheelbase_m);
   Localizer localizer(source.get(), options);
   localizer.SetInitialHint(hint);
 
