@@ -27,7 +27,6 @@ PreintegratedMotion Preintegrate(const std::vector<ImuSample>& imu,
                                  double wheel_scale) {
   PreintegratedMotion m;
   const double inv_scale = wheel_scale > 0.0 && std::isfinite(wheel_scale) ? 1.0 / wheel_scale : 1.0;
-  m.wheel_scale_used = 1.0 / inv_scale;
   m.start_ns = start_ns;
   m.end_ns = end_ns;
   m.gyro_bias_used = bias;

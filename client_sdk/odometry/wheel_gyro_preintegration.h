@@ -31,7 +31,6 @@ struct PreintegratedMotion {
   Eigen::Vector3d d_delta_d_bias = Eigen::Vector3d::Zero();  // d(x, y, yaw) / d(gyro z bias)
   double distance_m = 0.0;
   double gyro_bias_used = 0.0;  // bias subtracted during integration [rad/s]
-  double wheel_scale_used = 1.0;  // the rear axle's scale the wheel speeds were divided by
 
   // The delta re-linearized for another bias estimate (first order).
   SE2 DeltaWithBias(double gyro_bias) const {

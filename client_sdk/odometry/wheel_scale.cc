@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "common/util/kalman.h"
+
 namespace lessmap {
 
 WheelScaleEstimator::WheelScaleEstimator(WheelScaleOptions options) : o_(options) {
@@ -87,14 +89,8 @@ void WheelScaleEstimator::Update(const std::array<double, 4>& m, double yaw_rate
     }
   }
   const Vec5 x0 = x_;
-  for (int i = 0; i < 3; ++i) {
-    const Vec5 ph = p_ * rows[i].h;
-    const double var = rows[i].h.dot(ph) + rows[i].var;
-    // The later rows' innovations move with what the earlier ones updated (first order).
-    const double innov = nu[i] - rows[i].h.dot(x_ - x0);
-    x_ += ph * (innov / var);
-    p_ -= ph * ph.transpose() / var;
-  }
+  // The later rows' innovations move with what the earlier ones updated (first order).
+  for (int i = 0; i < 3; ++i) KalmanUpdate<5>(rows[i].h, nu[i] - rows[i].h.dot(x_ - x0), rows[i].var, &x_, &p_);
   ++used_;
 }
 

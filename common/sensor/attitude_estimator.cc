@@ -4,23 +4,13 @@
 #include <array>
 #include <cmath>
 
+#include "common/util/kalman.h"
+
 namespace lessmap {
 namespace {
 
 constexpr double kGravity = 9.80665;
 constexpr double kDegToRad = M_PI / 180.0;
-
-template <int N>
-void KalmanUpdate(const Eigen::Matrix<double, N, 1>& h, double residual, double variance,
-                  Eigen::Matrix<double, N, 1>* x, Eigen::Matrix<double, N, N>* p) {
-  const Eigen::Matrix<double, N, 1> ph = *p * h;
-  const double s = h.dot(ph) + variance;
-  if (!(s > 0.0)) return;
-  const Eigen::Matrix<double, N, 1> k = ph / s;
-  *x += k * residual;
-  *p -= k * ph.transpose();
-  *p = 0.5 * (*p + p->transpose());
-}
 
 // x <- F x, P <- F P F^T for dx/dt = A x (second-order series for F).
 template <int N>
