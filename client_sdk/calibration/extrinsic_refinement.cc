@@ -219,11 +219,12 @@ class Refiner {
   }
 
   // Initial poses and the odometry factors from wheel + gyro preintegration (bias 0).
-  void Preintegrate(const std::vector<ImuSample>& imu, const std::vector<WheelSample>& wheel) {
+  void Preintegrate(const std::vector<ImuSample>& imu, const std::vector<WheelSample>& wheel,
+                    double wheel_scale) {
     SE2 pose;
     for (size_t k = 0; k + 1 < frames_.size(); ++k) {
       const PreintegratedMotion m = lessmap::Preintegrate(
-          imu, wheel, frames_[k].timestamp_ns, frames_[k + 1].timestamp_ns, 0.0, o_.noise);
+          imu, wheel, frames_[k].timestamp_ns, frames_[k + 1].timestamp_ns, 0.0, o_.noise, wheel_scale);
       Eigen::Matrix3d cov = m.covariance + Eigen::Vector3d(1e-6, 1e-6, 1e-8).asDiagonal().toDenseMatrix();
       const Eigen::Matrix3d info = cov.inverse();
       const Eigen::Matrix3d l = info.llt().matrixL();
@@ -545,7 +546,15 @@ absl::StatusOr<ExtrinsicRefinementResult> RefineExtrinsics(
   if (result.frames_used < std::max(2, options.min_frames))
     return finish(CalibrationQuality::kTooLittleData,
                   absl::StrCat(result.frames_used, " frames, need ", options.min_frames));
-  refiner.Preintegrate(imu, wheel);
+  if (options.wheel_scale.enabled) {
+    WheelScaleOptions wo = options.wheel_scale;
+    wo.track_m = written_rig.track_m;
+    wo.wheelbase_m = written_rig.wheelbase_m;
+    WheelScaleEstimator scale(wo);
+    FeedWheelScale(scale, wheel, imu, INT64_MIN, frames.back().timestamp_ns);
+    result.wheel_scale = scale.rear_scale();
+  }
+  refiner.Preintegrate(imu, wheel, result.wheel_scale);
 
   // Stage A: the written rig's best consistency (poses and gyro bias only).
   result.cost_before = refiner.Run(options.outer_iterations_poses, options.initial_gate_m, false);

@@ -1,5 +1,5 @@
-// Online extrinsic self-calibration: per-camera rotation corrections of the written rig from
-// a short stretch of the vehicle's own driving (no ground truth, no calibration target).
+// Online extrinsic self-calibration: per-camera rotation and height corrections of the written
+// rig from a short stretch of the vehicle's own driving (no ground truth, no calibration target).
 //
 // Why: the front end projects pixels to the ground with the written calibration, and 0.5 deg
 // of rotation error moves ground points by 5-15 cm at 2-4 m range, the largest error of the
@@ -9,8 +9,8 @@
 //
 // Method (one joint least-squares problem, refreshed correspondences, ICP style):
 //   unknowns   delta_c (rotation vector, camera frame, body_from_camera' = body_from_camera *
-//              Exp(delta_c)) and, when height_prior_sigma_m > 0, h_c (the camera centre's
-//              height change; else h_c = 0) for every camera, the SE(2) pose of every selected frame (first one fixed: gauge) and the gyro
+//              Exp(delta_c)) and, when height_prior_sigma_m > 0 (the default), h_c (the
+//              camera centre's height change; else h_c = 0) for every camera, the SE(2) pose of every selected frame (first one fixed: gauge) and the gyro
 //              z bias;
 //   model      a contour point p (B, z = 0) owned by camera c is the camera ray
 //              r = R_c^T (p - t_c); corrected, it meets the ground at
@@ -39,6 +39,7 @@
 
 #include "absl/status/statusor.h"
 #include "client_sdk/odometry/wheel_gyro_preintegration.h"
+#include "client_sdk/odometry/wheel_scale.h"
 #include "common/camera/rig.h"
 #include "common/frontend/bev.h"
 #include "common/geometry/features.h"
@@ -69,17 +70,18 @@ CalibrationFrame MakeCalibrationFrame(const FrameFeatures& features, const BevSt
                                       const cv::Mat* bev_label = nullptr, int clearance_cells = 2);
 
 struct ExtrinsicRefinementOptions {
-  // Frame selection (SelectCalibrationFrames): skip standstills, keep steady driving. The
-  // body leans in turns (~0.3 deg per m/s^2 of lateral acceleration) and pitches when braking;
-  // the ground model has no per-frame tilt, so those frames would bend the cameras instead.
-  // Frames 0.5 m apart: 150 of them span 75 m or more of driving, so the correction rests on
-  // many markings, not on the few of the first 40 m (0.1 m apart). On seven simulated worlds
-  // the refined rig's mean ground error fell from 3.5 to 2.6 cm (tests/bench/RESULTS.md,
-  // extrinsic self-calibration, session 9).
+  // Frame selection (SelectCalibrationFrames): skip standstills and hard manoeuvres. Frames
+  // 0.5 m apart: 150 of them span 75 m or more of driving, so the correction rests on many
+  // markings, not on the few of the first 40 m (0.1 m apart; session 9: mean ground error 3.5
+  // -> 2.6 cm on seven worlds). Turns up to 1 m/s^2 are kept: a side camera sees the markings
+  // sweep through its range there, which pins its depression against its height (below). The
+  // body's lean in them (~0.3 deg per m/s^2) no longer bends the cameras, because the front end
+  // levels every point with the attitude it estimates from the IMU and wheels. Until session 20
+  // both limits were 0.3 m/s^2 (steady driving only).
   int max_frames = 150;
   double min_frame_motion_m = 0.5;  // rear-axle travel since the last selected frame
-  double max_lateral_accel_mps2 = 0.3;       // |speed * yaw rate| within the window
-  double max_longitudinal_accel_mps2 = 0.3;  // |d speed / dt| within the window
+  double max_lateral_accel_mps2 = 1.0;       // |speed * yaw rate| within the window
+  double max_longitudinal_accel_mps2 = 1.0;  // |d speed / dt| within the window
   double steady_window_s = 0.5;              // +- around the frame (the lean lags)
   // Data: source points per frame and camera (evenly subsampled; targets use all points).
   int max_points_per_camera = 50;
@@ -98,14 +100,21 @@ struct ExtrinsicRefinementOptions {
   // Priors: zero-mean rotation correction, gyro bias, wheel + gyro noise.
   double rotation_prior_sigma_rad = 1.0 * M_PI / 180.0;
   // Camera heights: a fourth unknown per camera with this zero-mean prior (the written rig's
-  // tolerance); 0 holds them at the written values. A 1 cm height error is a 1 % scale error
-  // of that camera's ground. Held by default: freed (0.6 cm) on nine simulated worlds the
-  // mean ground error fell on six (dusk 4: 2.07 -> 0.87 cm) and rose on two, where a side
-  // camera's depression went wrong (sunny 3's right camera 4.7 % short across the car;
-  // tests/bench/RESULTS.md, session 12).
-  double height_prior_sigma_m = 0.0;
+  // tolerance, 1 cm); 0 holds them at the written values. A 1 cm height error is a 1 % scale
+  // error of that camera's ground; with heights held, the depressions absorb it and get the
+  // range wrong. Freed with steady frames only, a side camera's depression went wrong on two
+  // of nine worlds (session 12). With the turns above as well, the mean ground error of the
+  // nine worlds falls from 2.61 to 1.56 cm and every world improves (tests/bench/RESULTS.md,
+  // session 20).
+  double height_prior_sigma_m = 0.01;
   double gyro_bias_sigma_radps = 0.005;
   PreintegrationNoise noise;
+  // The wheels' scale learned from the gyro in the turns of the calibration's stretch
+  // (WheelScaleEstimator; its track and wheelbase are taken from the rig) divides the wheel
+  // speeds. The wheels fix the scale all cameras share; with the heights free, a raw tyre
+  // radius error (0.35 % RMS, up to 0.7 % in the simulator) would otherwise enter every
+  // camera's height. wheel_scale.enabled = false keeps the raw wheels.
+  WheelScaleOptions wheel_scale;
   // Acceptance: relative RMS improvement over the written rig, largest plausible correction,
   // least data.
   double min_rms_improvement = 0.05;
@@ -145,6 +154,7 @@ struct ExtrinsicRefinementResult {
   double cost_before = 0.0, cost_after = 0.0;  // Ceres final cost of stage A and B
   int frames_used = 0;
   double gyro_bias_radps = 0.0;
+  double wheel_scale = 1.0;  // rear axle's, as used (1 when not learned)
   double solve_seconds = 0.0;
 };
 

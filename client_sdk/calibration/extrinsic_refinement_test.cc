@@ -104,8 +104,10 @@ struct Drive {
 };
 
 // Drives an S-curve through the aisle at 2.5 m/s (with a standstill at the start); every
-// frame sees the world through the true rig and is projected back with the written one.
-Drive Simulate(const Rig& truth, const Rig& written, double seconds, uint64_t seed) {
+// frame sees the world through the true rig and is projected back with the written one. Each
+// wheel reads its contact point's speed (the rig's track and wheelbase) times `wheel_scale`.
+Drive Simulate(const Rig& truth, const Rig& written, double seconds, uint64_t seed,
+               double wheel_scale = 1.0) {
   const std::vector<EdgePoint> world = World();
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> quant(-0.0125, 0.0125);  // 2.5 cm cells
@@ -128,7 +130,9 @@ Drive Simulate(const Rig& truth, const Rig& written, double seconds, uint64_t se
     if (t_ns % 20'000'000 == 0) {
       WheelSample w;
       w.timestamp_ns = t_ns;
-      w.speed_mps = {speed(t), speed(t), speed(t), speed(t)};
+      const double v = speed(t), r = yaw_rate(t), h = 0.5 * truth.track_m, len = truth.wheelbase_m;
+      w.speed_mps = {std::hypot(v - r * h, r * len), std::hypot(v + r * h, r * len), v - r * h, v + r * h};
+      for (double& s : w.speed_mps) s *= wheel_scale;
       d.wheel.push_back(w);
     }
     if (t_ns % 100'000'000 == 0) {
@@ -254,9 +258,11 @@ TEST(ExtrinsicRefinementTest, FreeHeightsRecoverAHeightErrorHeldHeightsStay) {
   written.cameras[0].body_from_camera.translation().z() += 0.01;  // front written 1 cm high
   written.cameras[1].body_from_camera.translation().z() -= 0.01;  // rear 1 cm low
   ExtrinsicRefinementOptions o = TestOptions();
+  EXPECT_GT(o.height_prior_sigma_m, 0.0);  // free by default
   const Drive drive = Simulate(truth, written, 11.0, 9);
   const std::vector<CalibrationFrame> frames = Selected(drive, o);
-  // Default: heights held at the written values.
+  // Held: the written heights stay.
+  o.height_prior_sigma_m = 0.0;
   auto held = RefineExtrinsics(written, frames, drive.imu, drive.wheel, o);
   ASSERT_TRUE(held.ok()) << held.status();
   for (size_t c = 0; c < truth.cameras.size(); ++c) {
@@ -264,7 +270,7 @@ TEST(ExtrinsicRefinementTest, FreeHeightsRecoverAHeightErrorHeldHeightsStay) {
     EXPECT_EQ(held->rig.cameras[c].body_from_camera.translation().z(),
               written.cameras[c].body_from_camera.translation().z());
   }
-  o.height_prior_sigma_m = 0.01;
+  o.height_prior_sigma_m = ExtrinsicRefinementOptions{}.height_prior_sigma_m;
   auto r = RefineExtrinsics(written, frames, drive.imu, drive.wheel, o);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_EQ(r->quality, CalibrationQuality::kAccepted) << r->message;
@@ -274,6 +280,34 @@ TEST(ExtrinsicRefinementTest, FreeHeightsRecoverAHeightErrorHeldHeightsStay) {
     const double before = GroundError(written, truth, c), after = GroundError(r->rig, truth, c);
     EXPECT_LT(after, 0.5 * before) << truth.cameras[c].name << " " << before << " -> " << after;
   }
+}
+
+// Tyres 0.6 % too large: the wheels' scale comes from the gyro in the S-curve's turns, so the
+// free heights do not take the wheels' error (0.6 % of a 0.6-1 m height is 4-6 mm).
+TEST(ExtrinsicRefinementTest, LearnsTheWheelScaleSoTheHeightsStay) {
+  const Rig truth = TrueRig();
+  ExtrinsicRefinementOptions o = TestOptions();
+  ASSERT_TRUE(o.wheel_scale.enabled);
+  ASSERT_GT(o.height_prior_sigma_m, 0.0);
+  // The test's wheels and gyro are noise-free: the estimator is told they are good.
+  o.wheel_scale.wheel_noise_sigma_mps = 0.002;
+  o.wheel_scale.gyro_noise_sigma_radps = 0.0005;
+  const Drive drive = Simulate(truth, truth, 11.0, 12, 1.006);
+  const std::vector<CalibrationFrame> frames = Selected(drive, o);
+  auto r = RefineExtrinsics(truth, frames, drive.imu, drive.wheel, o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  EXPECT_NEAR(r->wheel_scale, 1.006, 0.001) << r->message;
+  ExtrinsicRefinementOptions raw = o;
+  raw.wheel_scale.enabled = false;
+  auto u = RefineExtrinsics(truth, frames, drive.imu, drive.wheel, raw);
+  ASSERT_TRUE(u.ok()) << u.status();
+  EXPECT_EQ(u->wheel_scale, 1.0);
+  double learned = 0.0, unlearned = 0.0;
+  for (size_t c = 0; c < truth.cameras.size(); ++c) {
+    learned += std::abs(r->cameras[c].height_m);
+    unlearned += std::abs(u->cameras[c].height_m);
+  }
+  EXPECT_LT(learned, 0.5 * unlearned) << "mean height change " << learned / 4 << " vs " << unlearned / 4;
 }
 
 TEST(ExtrinsicRefinementTest, KeepsTheWrittenRigWithTooLittleData) {
@@ -309,7 +343,8 @@ TEST(ExtrinsicRefinementTest, SelectionSkipsTurnsAndSpeedChanges) {
   const Drive drive = Simulate(truth, truth, 9.0, 6);
   std::vector<int64_t> ts;
   for (const auto& f : drive.frames) ts.push_back(f.timestamp_ns);
-  ExtrinsicRefinementOptions o;  // default limits: 0.3 m/s^2
+  ExtrinsicRefinementOptions o;
+  o.max_lateral_accel_mps2 = o.max_longitudinal_accel_mps2 = 0.3;  // steady driving only
   const std::vector<size_t> sel = SelectCalibrationFrames(ts, drive.imu, drive.wheel, o);
   ASSERT_FALSE(sel.empty());
   for (size_t i : sel) {
@@ -322,6 +357,26 @@ TEST(ExtrinsicRefinementTest, SelectionSkipsTurnsAndSpeedChanges) {
     }
   }
   EXPECT_GT(sel.size(), 10u);
+}
+
+// The default limits (1 m/s^2) keep the S-curve's turns (up to 0.45 m/s^2), where a side
+// camera sees the markings sweep through its range, and skip only the start-up step.
+TEST(ExtrinsicRefinementTest, DefaultSelectionKeepsTurnsAndSkipsTheStartUpStep) {
+  const Rig truth = TrueRig();
+  const Drive drive = Simulate(truth, truth, 9.0, 6);
+  std::vector<int64_t> ts;
+  for (const auto& f : drive.frames) ts.push_back(f.timestamp_ns);
+  const ExtrinsicRefinementOptions o;
+  const std::vector<size_t> sel = SelectCalibrationFrames(ts, drive.imu, drive.wheel, o);
+  ASSERT_FALSE(sel.empty());
+  int in_turns = 0;
+  for (size_t i : sel) {
+    const double t = ts[i] * 1e-9;
+    // The step's window mean reaches 1 m/s^2 0.4 s after it.
+    EXPECT_TRUE(t < 0.5 || t > 1.35) << t;
+    if (t > 1.5 && std::abs(std::sin(2.0 * M_PI * (t - 1.0) / 7.0)) > 0.8) ++in_turns;
+  }
+  EXPECT_GE(in_turns, 3);
 }
 
 TEST(ExtrinsicRefinementTest, RejectsBadInput) {

@@ -1,6 +1,6 @@
 // The self-calibration recipe of a drive, shared by every caller (`lessmap calib` and the
-// tools' --self-calibrate, the fleet's vehicles): select the drive's steady frames, run the
-// front end built for the written rig on them, and refine the camera rotations from their
+// tools' --self-calibrate, the fleet's vehicles): select the drive's frames, run the front end
+// built for the written rig on them, and refine the camera rotations and heights from their
 // contour points (extrinsic_refinement.h).
 //
 // The front end is fed the drive's IMU and wheel samples up to each frame, so it projects

@@ -23,23 +23,7 @@ PreintegratedMotion Odometry::Preintegrated(int64_t start_ns, int64_t end_ns) co
 }
 
 void Odometry::FeedWheelScale() {
-  if (imu_.empty()) return;
-  auto w = std::upper_bound(wheel_.begin(), wheel_.end(), wheel_scale_fed_ns_,
-                            [](int64_t t, const WheelSample& s) { return t < s.timestamp_ns; });
-  auto g = imu_.begin();
-  for (; w != wheel_.end() && w->timestamp_ns <= imu_.back().timestamp_ns; ++w) {
-    // The yaw rate at the wheel sample's time, linear between the IMU samples around it.
-    g = std::lower_bound(g, imu_.end(), w->timestamp_ns,
-                         [](const ImuSample& s, int64_t t) { return s.timestamp_ns < t; });
-    if (g == imu_.begin()) continue;  // before the first IMU sample
-    const ImuSample& b = *g;
-    const ImuSample& a = *(g - 1);
-    const double span = static_cast<double>(b.timestamp_ns - a.timestamp_ns);
-    const double f = span > 0 ? static_cast<double>(w->timestamp_ns - a.timestamp_ns) / span : 1.0;
-    const double rate = (1.0 - f) * a.gyro_radps.z() + f * b.gyro_radps.z();
-    wheel_scale_.Add(*w, rate);
-    wheel_scale_fed_ns_ = w->timestamp_ns;
-  }
+  wheel_scale_fed_ns_ = lessmap::FeedWheelScale(wheel_scale_, wheel_, imu_, wheel_scale_fed_ns_);
 }
 
 void Odometry::DropOldSamples(int64_t before_ns) {

@@ -1,5 +1,6 @@
 #include "client_sdk/odometry/wheel_scale.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/util/kalman.h"
@@ -92,6 +93,28 @@ void WheelScaleEstimator::Update(const std::array<double, 4>& m, double yaw_rate
   // The later rows' innovations move with what the earlier ones updated (first order).
   for (int i = 0; i < 3; ++i) KalmanUpdate<5>(rows[i].h, nu[i] - rows[i].h.dot(x_ - x0), rows[i].var, &x_, &p_);
   ++used_;
+}
+
+int64_t FeedWheelScale(WheelScaleEstimator& estimator, const std::vector<WheelSample>& wheel,
+                       const std::vector<ImuSample>& imu, int64_t after_ns, int64_t until_ns) {
+  if (imu.empty()) return after_ns;
+  until_ns = std::min(until_ns, imu.back().timestamp_ns);
+  auto w = std::upper_bound(wheel.begin(), wheel.end(), after_ns,
+                            [](int64_t t, const WheelSample& s) { return t < s.timestamp_ns; });
+  auto g = imu.begin();
+  int64_t fed = after_ns;
+  for (; w != wheel.end() && w->timestamp_ns <= until_ns; ++w) {
+    g = std::lower_bound(g, imu.end(), w->timestamp_ns,
+                         [](const ImuSample& s, int64_t t) { return s.timestamp_ns < t; });
+    if (g == imu.begin()) continue;  // before the first IMU sample
+    const ImuSample& b = *g;
+    const ImuSample& a = *(g - 1);
+    const double span = static_cast<double>(b.timestamp_ns - a.timestamp_ns);
+    const double f = span > 0 ? static_cast<double>(w->timestamp_ns - a.timestamp_ns) / span : 1.0;
+    estimator.Add(*w, (1.0 - f) * a.gyro_radps.z() + f * b.gyro_radps.z());
+    fed = w->timestamp_ns;
+  }
+  return fed;
 }
 
 }  // namespace lessmap

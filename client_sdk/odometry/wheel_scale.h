@@ -20,6 +20,7 @@
 
 #include <array>
 #include <cstdint>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -83,5 +84,13 @@ class WheelScaleEstimator {
   int used_ = 0;
   int gated_ = 0;
 };
+
+// Feeds `estimator` the wheel samples after `after_ns`, up to `until_ns` and the last IMU
+// sample's time, each with the gyro's yaw rate interpolated linearly between the IMU samples
+// around it (samples before the first IMU sample are skipped). Both vectors sorted by time.
+// Returns the time of the last sample fed, or `after_ns` when none was.
+int64_t FeedWheelScale(WheelScaleEstimator& estimator, const std::vector<WheelSample>& wheel,
+                       const std::vector<ImuSample>& imu, int64_t after_ns,
+                       int64_t until_ns = INT64_MAX);
 
 }  // namespace lessmap

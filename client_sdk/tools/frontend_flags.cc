@@ -19,12 +19,16 @@ void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags) {
                   "eq. (4) confidence below which a bird's-eye cell is unknown")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_flag("--self-calibrate,!--no-self-calibrate", flags->self_calibrate,
-                "refine the camera rotations from the first driving frames (default on)");
+                "refine the camera rotations and heights from the first driving frames (default on)");
   cmd->add_option("--calib-frames", flags->calib_frames, "frames for --self-calibrate")
       ->check(CLI::Range(10, 2000));
   cmd->add_option("--calib-spacing", flags->calib_spacing_m,
                   "least rear-axle travel between two --self-calibrate frames [m]")
       ->check(CLI::Range(0.0, 5.0));
+  cmd->add_option("--calib-max-accel", flags->calib_max_accel_mps2,
+                  "largest lateral and longitudinal acceleration around a --self-calibrate frame "
+                  "[m/s^2]")
+      ->check(CLI::Range(0.05, 10.0));
   cmd->add_option("--calib-rotation-sigma", flags->calib_rotation_sigma_deg,
                   "prior on each camera's rotation correction in --self-calibrate [deg]")
       ->check(CLI::Range(0.01, 10.0));
@@ -70,6 +74,8 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
   ExtrinsicRefinementOptions options;
   options.max_frames = flags.calib_frames;
   options.min_frame_motion_m = flags.calib_spacing_m;
+  options.max_lateral_accel_mps2 = flags.calib_max_accel_mps2;
+  options.max_longitudinal_accel_mps2 = flags.calib_max_accel_mps2;
   options.rotation_prior_sigma_rad = flags.calib_rotation_sigma_deg * M_PI / 180.0;
   options.height_prior_sigma_m = flags.calib_height_sigma_m;
   auto result = SelfCalibrateDrive(
@@ -84,7 +90,8 @@ absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
 
 std::string CalibrationSummary(const ExtrinsicRefinementResult& r) {
   std::string s = absl::StrCat("self-calibration ", CalibrationQualityName(r.quality), ": ", r.message,
-                               absl::StrFormat(", %.1f s; correction", r.solve_seconds));
+                               absl::StrFormat(", wheel scale %.5f, %.1f s; correction", r.wheel_scale,
+                                               r.solve_seconds));
   for (const CameraCorrection& c : r.cameras)
     absl::StrAppend(&s, absl::StrFormat(" %s %.2f deg%s", c.name, c.angle_deg, c.estimated ? "" : " (held)"));
   return s;

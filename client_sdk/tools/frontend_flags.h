@@ -25,6 +25,8 @@ struct FrontEndFlags {
   bool self_calibrate = true;
   int calib_frames = ExtrinsicRefinementOptions{}.max_frames;
   double calib_spacing_m = ExtrinsicRefinementOptions{}.min_frame_motion_m;
+  // Largest lateral and longitudinal acceleration around a selected frame [m/s^2].
+  double calib_max_accel_mps2 = ExtrinsicRefinementOptions{}.max_lateral_accel_mps2;
   // The written rig's tolerance: the calibration's zero-mean priors on each camera's rotation
   // correction and height change (0 m: heights held).
   double calib_rotation_sigma_deg = ExtrinsicRefinementOptions{}.rotation_prior_sigma_rad * 180.0 / M_PI;
@@ -40,7 +42,7 @@ struct FrontEndFlags {
 };
 
 // Adds --segmenter, --model, --cell, --min-confidence, --[no-]self-calibrate,
-// --calib-frames, --calib-spacing, --calib-rotation-sigma, --calib-height-sigma,
+// --calib-frames, --calib-spacing, --calib-max-accel, --calib-rotation-sigma, --calib-height-sigma,
 // --[no-]imu-attitude and --[no-]calib-imu-attitude to `cmd`.
 void AddFrontEndFlags(CLI::App* cmd, FrontEndFlags* flags);
 
@@ -52,7 +54,8 @@ absl::StatusOr<FrontEnd> MakeFrontEnd(const Dataset& dataset, const FrontEndFlag
 
 // Runs the front end with the written rig on up to flags.calib_frames driving frames from the
 // start of the data set (standstills skipped, at least flags.calib_spacing_m apart) and refines
-// the camera rotations from them. Uses the images, IMU and wheels only, never the ground truth.
+// the camera rotations and heights from them. Uses the images, IMU and wheels only, never the
+// ground truth.
 absl::StatusOr<ExtrinsicRefinementResult> SelfCalibrate(const Dataset& dataset,
                                                         const FrontEndFlags& flags);
 // One line: quality, consistency before/after, per-camera correction.

@@ -156,7 +156,7 @@ int Main(int argc, char** argv) {
   app.add_option("--max-frames", max_frames, "only the first N frames of each pass (0 = all)");
   bool self_calibrate = true;
   app.add_flag("--self-calibrate,!--no-self-calibrate", self_calibrate,
-               "each pass refines its camera rotations from its own first frames, as a vehicle does "
+               "each pass refines its camera rotations and heights from its own first frames, as a vehicle does "
                "(default on; off: the written rig)");
   bool wheel_scale = true;
   app.add_flag("--wheel-scale,!--no-wheel-scale", wheel_scale,

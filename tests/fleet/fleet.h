@@ -55,7 +55,7 @@ struct FleetOptions {
   std::vector<std::string> presets = {"sunny", "dusk", "cloudy", "night_indoor"};
   int width = 640, height = 480;
   double bev_cell_m = 0.025;
-  // Each vehicle refines its written camera rotations once, from the steady frames of its
+  // Each vehicle refines its written camera rotations and heights once, from the frames of its
   // first drive (client_sdk/calibration), and keeps the result for every later drive, as a
   // vehicle keeps its calibration; first visits then take heading from registration.
   bool self_calibrate = true;

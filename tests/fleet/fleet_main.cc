@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
   app.add_option("--outage-to", o.outage_to, "fraction at which to restart")
       ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app.add_flag("--self-calibrate,!--no-self-calibrate", o.self_calibrate,
-               "refine each vehicle's camera rotations on its first drive (default on)");
+               "refine each vehicle's camera rotations and heights on its first drive (default on)");
   app.add_flag("--deterministic", o.deterministic,
                "vehicles take their frames in turn and fetch/upload on sensor time: the same report "
                "on every run");
