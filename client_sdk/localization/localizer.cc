@@ -75,7 +75,7 @@ bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odo
   reloc_frames_ = 0;
   if (static_cast<int>(target_.lines().size()) < 6) return false;
   AlignmentSearchOptions so = options_.init_search;
-  so.hint_sigma_m = 0.0;  // the carried pose is no measurement of where the vehicle is
+  so.hint_sigma_m = so.hint_yaw_sigma_rad = 0.0;  // the carried pose is no measurement of where the vehicle is
   so.radius_m = std::clamp(options_.relocalize_radius_per_m * since_fix_m_, options_.relocalize_min_radius_m,
                            options_.relocalize_max_radius_m);
   // Checking a registration: any place that overlaps as well as the validity gate asks.
@@ -204,11 +204,8 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
                                          options_.init_search, options_.registration);
       if (found && Constrained(found->registration)) {
         const SE2& answer = found->registration.target_from_source;
-        const double sigma = options_.init_search.hint_sigma_m;
         auto hint_weighted = [&](const SE2& pose, double ov) {
-          if (sigma <= 0.0) return ov;
-          const double d = (pose.translation() - hint.translation()).norm();
-          return ov * std::exp(-d * d / (2.0 * sigma * sigma));
+          return ov * HintWeight(pose, hint, options_.init_search);
         };
         const bool same_place =
             (answer.translation() - r.target_from_source.translation()).norm() <= options_.init_search.distinct_m;

@@ -58,6 +58,7 @@ struct LocalizerOptions {
   AlignmentSearchOptions init_search = [] {
     AlignmentSearchOptions s;
     s.hint_sigma_m = 4.0;
+    s.hint_yaw_sigma_rad = 5.0 * M_PI / 180.0;  // "a few degrees" (the fleet's hints: 2 deg)
     return s;
   }();
   // While the candidate is unconstrained (an aisle of parallel lines), the search runs again

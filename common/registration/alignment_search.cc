@@ -5,6 +5,19 @@
 
 namespace lessmap {
 
+double HintWeight(const SE2& pose, const SE2& hint, const AlignmentSearchOptions& o) {
+  double e = 0.0;
+  if (o.hint_sigma_m > 0.0) {
+    const double d = (pose.translation() - hint.translation()).norm() / o.hint_sigma_m;
+    e += d * d;
+  }
+  if (o.hint_yaw_sigma_rad > 0.0) {
+    const double d = NormalizeAngle(pose.yaw() - hint.yaw()) / o.hint_yaw_sigma_rad;
+    e += d * d;
+  }
+  return std::exp(-0.5 * e);
+}
+
 std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPoint>& points,
                                                      const std::vector<LineFeature>& lines,
                                                      const RegistrationTarget& target,
@@ -64,11 +77,7 @@ std::optional<AlignmentSearchResult> SearchAlignment(const std::vector<ContourPo
     if (!r.converged) continue;
     refined.push_back({r, overlap_index.Ratio(TransformLines(lines, r.target_from_source)), c->score});
   }
-  auto posterior = [&](const Refined& c) {
-    if (o.hint_sigma_m <= 0.0) return c.overlap;
-    const double d = (c.r.target_from_source.translation() - hint.translation()).norm() / o.hint_sigma_m;
-    return c.overlap * std::exp(-0.5 * d * d);
-  };
+  auto posterior = [&](const Refined& c) { return c.overlap * HintWeight(c.r.target_from_source, hint, o); };
   const Refined* win = nullptr;
   for (const Refined& c : refined)
     if (c.overlap >= o.min_overlap && (win == nullptr || posterior(c) > posterior(*win))) win = &c;

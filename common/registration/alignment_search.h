@@ -32,7 +32,17 @@ struct AlignmentSearchOptions {
   // Where the map is still sparse (a short first visit's first metres are tentative) the
   // true place can overlap less than a place metres ahead.
   double hint_sigma_m = 0.0;
+  // The hint's heading as a measurement as well: the weight also has exp(-dyaw^2 / (2
+  // sigma^2)), dyaw the pose's heading from the hint's (0 = heading not weighed). Where a
+  // repaint moved the markings at the start, the stale map can overlap a pose 2.5 m along a
+  // slot row and 5.7 deg from the hint's heading better than the true place 2 deg from it.
+  double hint_yaw_sigma_rad = 0.0;
 };
+
+// The hint's weight of a pose under `o`: exp(-d^2 / (2 hint_sigma_m^2)) with d the distance
+// from the hint, times exp(-dyaw^2 / (2 hint_yaw_sigma_rad^2)); a sigma of 0 leaves its
+// factor out (both 0: 1).
+double HintWeight(const SE2& pose, const SE2& hint, const AlignmentSearchOptions& o);
 
 struct AlignmentSearchResult {
   RegistrationResult registration;
