@@ -103,9 +103,9 @@ struct ExtrinsicRefinementOptions {
   // tolerance, 1 cm); 0 holds them at the written values. A 1 cm height error is a 1 % scale
   // error of that camera's ground; with heights held, the depressions absorb it and get the
   // range wrong. Freed with steady frames only, a side camera's depression went wrong on two
-  // of nine worlds (session 12). With the turns above as well, the mean ground error of the
-  // nine worlds falls from 2.61 to 1.56 cm and every world improves (tests/bench/RESULTS.md,
-  // session 20).
+  // of nine worlds (session 12). With the turns above and the wheels' scale below as well,
+  // the mean ground error of the nine worlds falls from 2.61 to 1.50 cm and every world
+  // improves (tests/bench/RESULTS.md, session 20).
   double height_prior_sigma_m = 0.01;
   double gyro_bias_sigma_radps = 0.005;
   PreintegrationNoise noise;

@@ -75,7 +75,8 @@ bool Localizer::Relocalize(const FrameFeatures& frame, const OdometryResult& odo
   reloc_frames_ = 0;
   if (static_cast<int>(target_.lines().size()) < 6) return false;
   AlignmentSearchOptions so = options_.init_search;
-  so.hint_sigma_m = so.hint_yaw_sigma_rad = 0.0;  // the carried pose is no measurement of where the vehicle is
+  // The carried pose is no measurement of where the vehicle is.
+  so.hint_sigma_m = so.hint_yaw_sigma_rad = 0.0;
   so.radius_m = std::clamp(options_.relocalize_radius_per_m * since_fix_m_, options_.relocalize_min_radius_m,
                            options_.relocalize_max_radius_m);
   // Checking a registration: any place that overlaps as well as the validity gate asks.
