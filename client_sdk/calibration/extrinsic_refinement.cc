@@ -547,10 +547,7 @@ absl::StatusOr<ExtrinsicRefinementResult> RefineExtrinsics(
     return finish(CalibrationQuality::kTooLittleData,
                   absl::StrCat(result.frames_used, " frames, need ", options.min_frames));
   if (options.wheel_scale.enabled) {
-    WheelScaleOptions wo = options.wheel_scale;
-    wo.track_m = written_rig.track_m;
-    wo.wheelbase_m = written_rig.wheelbase_m;
-    WheelScaleEstimator scale(wo);
+    WheelScaleEstimator scale(options.wheel_scale.WithAxles(written_rig.track_m, written_rig.wheelbase_m));
     FeedWheelScale(scale, wheel, imu, INT64_MIN, frames.back().timestamp_ns);
     result.wheel_scale = scale.rear_scale();
   }

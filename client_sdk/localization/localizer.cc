@@ -195,10 +195,10 @@ absl::StatusOr<LocalizationResult> Localizer::Initialize(const FrameFeatures& fr
     }
     // Still unconstrained: search again around the carried hint now and then. A constrained
     // answer at the candidate's place replaces it; one elsewhere only when it scores better
-    // by the search's own measure (overlap weighted by the distance from the hint) than the
-    // candidate registered in the same view: the search refines only its best grid cells, and
-    // a look-alike one slot along a row can lead the grid while the true place, found
-    // earlier, overlaps as well or better and lies nearer the hint.
+    // by the search's own measure (overlap times HintWeight: distance and heading from the
+    // hint) than the candidate registered in the same view: the search refines only its best
+    // grid cells, and a look-alike one slot along a row can lead the grid while the true
+    // place, found earlier, overlaps as well or better and lies nearer the hint.
     if ((candidate_ambiguous_ || !Constrained(r)) && ++candidate_frames_ >= options_.init_research_every) {
       candidate_frames_ = 0;
       const auto found = SearchAlignment(frame.points, frame.lines, target_, *overlap_index_, hint,

@@ -43,11 +43,11 @@ struct WheelScaleOptions {
   double gate_sigma = 4.0;          // innovation gate
   double block_s = 0.2;             // samples averaged over this long before an update
 
-  // The defaults with a vehicle's axle geometry (Rig::track_m, Rig::wheelbase_m).
-  static WheelScaleOptions ForVehicle(double track_m, double wheelbase_m) {
-    WheelScaleOptions o;
-    o.track_m = track_m;
-    o.wheelbase_m = wheelbase_m;
+  // These options with a vehicle's axle geometry (Rig::track_m, Rig::wheelbase_m).
+  WheelScaleOptions WithAxles(double track, double wheelbase) const {
+    WheelScaleOptions o = *this;
+    o.track_m = track;
+    o.wheelbase_m = wheelbase;
     return o;
   }
 };

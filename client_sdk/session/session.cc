@@ -320,7 +320,7 @@ absl::StatusOr<std::unique_ptr<Session>> Session::Create(const SessionOptions& o
     impl->map = std::move(source);
   }
   // The wheels' scale is learned from the gyro in turns, with this vehicle's axle geometry.
-  const WheelScaleOptions wheel_scale = WheelScaleOptions::ForVehicle(impl->rig.track_m, impl->rig.wheelbase_m);
+  const WheelScaleOptions wheel_scale = WheelScaleOptions().WithAxles(impl->rig.track_m, impl->rig.wheelbase_m);
   LocalizerOptions lo;
   lo.odometry.wheel_scale = wheel_scale;
   impl->localizer = std::make_unique<Localizer>(impl->map.get(), lo);

@@ -170,7 +170,7 @@ absl::Status RunLocalize(const LocalizeArgs& a) {
   LocalizerOptions options;
   options.window_size = a.window;
   options.min_overlap = a.min_overlap;
-  options.odometry.wheel_scale = WheelScaleOptions::ForVehicle(ds->rig().track_m, ds->rig().wheelbase_m);
+  options.odometry.wheel_scale = options.odometry.wheel_scale.WithAxles(ds->rig().track_m, ds->rig().wheelbase_m);
   Localizer localizer(source.get(), options);
   localizer.SetInitialHint(hint);
 

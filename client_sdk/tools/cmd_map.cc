@@ -141,8 +141,7 @@ absl::Status RunMap(const MapArgs& a) {
   }
 
   MapBuilderOptions options = a.builder;
-  options.odometry.wheel_scale = WheelScaleOptions::ForVehicle(ds->rig().track_m, ds->rig().wheelbase_m);
-  options.odometry.wheel_scale.enabled = a.builder.odometry.wheel_scale.enabled;  // --no-wheel-scale
+  options.odometry.wheel_scale = options.odometry.wheel_scale.WithAxles(ds->rig().track_m, ds->rig().wheelbase_m);
   options.odometry.yaw_from_gyro = a.odometry_yaw == "gyro";
   options.odometry.bias_from_registration = !options.odometry.yaw_from_gyro && a.gyro_bias == "registration";
   MapBuilder builder(options);

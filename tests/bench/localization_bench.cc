@@ -214,8 +214,8 @@ int Main(int argc, char** argv) {
   const SE2 gt0 = loc.gt.front();
   const SE2 hint(gt0.translation() + Eigen::Vector2d(off[0], off[1]), gt0.yaw() + off[2] * M_PI / 180.0);
   LocalizerOptions options;
-  options.odometry.wheel_scale = WheelScaleOptions::ForVehicle(loc.ds.rig().track_m, loc.ds.rig().wheelbase_m);
   options.odometry.wheel_scale.enabled = wheel_scale;
+  options.odometry.wheel_scale = options.odometry.wheel_scale.WithAxles(loc.ds.rig().track_m, loc.ds.rig().wheelbase_m);
   Localizer ours(source.get(), options);
   ours.SetInitialHint(hint);
   Odometry odometry(options.odometry);
